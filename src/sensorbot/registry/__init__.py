@@ -2,10 +2,10 @@
 
 from sensorbot.registry.core import (
     ConfigError,
-    import_submodules,
     Parameter,
     Registry,
     build,
+    import_submodules,
     signature_parameters,
     to_plain,
 )

@@ -246,9 +246,9 @@ def _load_everything() -> None:
     if _loaded:
         return
     _loaded = True
-    from sensorbot.registry import builtin_modules
-
     import importlib
+
+    from sensorbot.registry import builtin_modules
 
     for module in builtin_modules.MODULES:
         importlib.import_module(module)

@@ -1,0 +1,180 @@
+"""Logging one experiment run to MLflow: params, metrics, artifacts, models (DESIGN §4)."""
+
+from __future__ import annotations
+
+import functools
+import logging
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from sensorbot.tracking.store import TrackingError, TrackingSettings, ensure_experiment
+
+log = logging.getLogger(__name__)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+MAX_PARAM_LENGTH = 6000
+RETRIES = 8
+
+
+def retry_when_locked(func: F) -> F:
+    """Retry a store write that failed because another process holds the SQLite write lock.
+
+    Parallel sweep jobs share one SQLite file; SQLite serialises writers and reports
+    ``database is locked`` to the loser, which is worth waiting out rather than losing the write.
+    """
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        delay = 0.05
+        for attempt in range(RETRIES):
+            try:
+                return func(*args, **kwargs)
+            except Exception as exc:
+                if "database is locked" not in str(exc) or attempt == RETRIES - 1:
+                    raise
+                log.debug("tracking store locked, retrying in %.2f s", delay)
+                time.sleep(delay)
+                delay *= 2
+        raise AssertionError("unreachable")
+
+    return wrapper  # type: ignore[return-value]
+
+
+def pip_requirements() -> list[str]:
+    """Explicit requirements for logged models: inferring them costs seconds per model."""
+    from importlib.metadata import version
+
+    names = ["numpy", "scipy", "scikit-learn", "skops", "pandas", "PyWavelets"]
+    return [f"{n}=={version(n)}" for n in names] + [f"sensorbot=={version('sensorbot')}"]
+
+
+class Tracker:
+    """An open MLflow run; all writes go through the client with retries on a locked store."""
+
+    def __init__(self, settings: TrackingSettings, run_id: str) -> None:
+        from mlflow import MlflowClient
+
+        self.settings = settings
+        self.run_id = run_id
+        self.client = MlflowClient(settings.uri)
+
+    @classmethod
+    @retry_when_locked
+    def start(
+        cls,
+        settings: TrackingSettings,
+        run_name: str | None = None,
+        tags: Mapping[str, str] | None = None,
+        parent_run_id: str | None = None,
+    ) -> Tracker:
+        from mlflow import MlflowClient
+
+        client = MlflowClient(settings.uri)
+        experiment_id = ensure_experiment(client, settings)
+        all_tags = dict(tags or {})
+        if parent_run_id:
+            all_tags["mlflow.parentRunId"] = parent_run_id
+        try:
+            run = client.create_run(experiment_id, run_name=run_name, tags=all_tags)
+        except Exception as exc:
+            if "database is locked" in str(exc):
+                raise
+            raise TrackingError(f"tracking store {settings.uri}: cannot create a run ({exc})") from exc
+        return cls(settings, run.info.run_id)
+
+    @retry_when_locked
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        from mlflow.entities import Param
+
+        items = [Param(k, _param_value(v)) for k, v in params.items()]
+        for i in range(0, len(items), 100):
+            self.client.log_batch(self.run_id, params=items[i : i + 100])
+
+    @retry_when_locked
+    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        items = [Metric(k, float(v), now, step or 0) for k, v in metrics.items()]
+        for i in range(0, len(items), 500):
+            self.client.log_batch(self.run_id, metrics=items[i : i + 500])
+
+    @retry_when_locked
+    def set_tags(self, tags: Mapping[str, Any]) -> None:
+        from mlflow.entities import RunTag
+
+        self.client.log_batch(self.run_id, tags=[RunTag(k, str(v)) for k, v in tags.items()])
+
+    def log_artifact(self, path: Path, artifact_path: str | None = None) -> None:
+        self.client.log_artifact(self.run_id, str(path), artifact_path)
+
+    def _with_active_run(self, log_call: Callable[[], Any]) -> str:
+        import mlflow
+
+        mlflow.set_tracking_uri(self.settings.uri)
+        active = mlflow.active_run()
+        if active is not None and active.info.run_id == self.run_id:
+            return log_call().model_uri
+        with mlflow.start_run(run_id=self.run_id):
+            return log_call().model_uri
+
+    def log_sklearn_model(self, model: Any, name: str = "model", trusted_types: list[str] | None = None) -> str:
+        """Log a scikit-learn model in the skops format (no pickle); returns its model URI."""
+        import mlflow.sklearn
+
+        trusted = trusted_types if trusted_types is not None else _skops_untrusted(model)
+        return self._with_active_run(
+            lambda: mlflow.sklearn.log_model(
+                model,
+                name=name,
+                serialization_format="skops",
+                skops_trusted_types=trusted,
+                pip_requirements=pip_requirements(),
+            )
+        )
+
+    def log_torch_model(self, model: Any, input_example: Any, name: str = "model") -> str:
+        from importlib.metadata import version
+
+        import mlflow.pytorch
+
+        return self._with_active_run(
+            lambda: mlflow.pytorch.log_model(
+                model,
+                name=name,
+                input_example=input_example,
+                pip_requirements=[*pip_requirements(), f"torch=={version('torch').split('+')[0]}"],
+            )
+        )
+
+    def log_pyfunc_model(self, python_model: Any, name: str = "model", **kwargs: Any) -> str:
+        import mlflow.pyfunc
+
+        return self._with_active_run(
+            lambda: mlflow.pyfunc.log_model(
+                name=name, python_model=python_model, pip_requirements=pip_requirements(), **kwargs
+            )
+        )
+
+    @retry_when_locked
+    def end(self, status: str = "FINISHED") -> None:
+        self.client.set_terminated(self.run_id, status=status)
+
+
+def _skops_untrusted(model: Any) -> list[str]:
+    """Types skops refuses by default in ``model``; logged models are our own, so they are trusted."""
+    import tempfile
+
+    import skops.io
+
+    with tempfile.NamedTemporaryFile(suffix=".skops") as handle:
+        skops.io.dump(model, handle.name)
+        return skops.io.get_untrusted_types(file=handle.name)
+
+
+def _param_value(value: Any) -> str:
+    text = "null" if value is None else str(value)
+    return text if len(text) <= MAX_PARAM_LENGTH else text[: MAX_PARAM_LENGTH - 3] + "..."

@@ -1,0 +1,54 @@
+"""Run tags that make runs comparable and reproducible: experiment, seed, code version, packages."""
+
+from __future__ import annotations
+
+import subprocess
+from functools import lru_cache
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+PACKAGES = ("sensorbot", "numpy", "scipy", "scikit-learn", "torch", "mlflow", "hydra-core")
+
+
+@lru_cache(maxsize=1)
+def git_state() -> tuple[str, str]:
+    """``(commit, dirty)`` of the sensorbot checkout, or ``("unknown", "unknown")`` outside git."""
+    repo = Path(__file__).resolve().parents[3]
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown", "unknown"
+    return commit, "true" if status else "false"
+
+
+def _version(name: str) -> str:
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return "absent"
+
+
+def run_tags(cfg: Any) -> dict[str, str]:
+    commit, dirty = git_state()
+    tags = {
+        "sensorbot.experiment": str(cfg.task.name),
+        "sensorbot.seed": str(cfg.get("seed")),
+        "mlflow.source.git.commit": commit,
+        "sensorbot.git_dirty": dirty,
+    }
+    tags.update({f"version.{p}": _version(p) for p in PACKAGES})
+    return tags

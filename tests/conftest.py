@@ -1,0 +1,84 @@
+"""Shared fixtures: run the ``sensorbot`` app end to end against a temporary MLflow store."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+
+
+@dataclass
+class AppResult:
+    """What one ``sensorbot`` invocation left behind."""
+
+    returncode: int
+    output: str
+    tracking_uri: str
+    output_dir: Path
+    metrics: dict[str, float] = field(default_factory=dict)
+    run_id: str | None = None
+
+    def client(self) -> Any:
+        from mlflow import MlflowClient
+
+        return MlflowClient(self.tracking_uri)
+
+    def runs(self) -> list[Any]:
+        """Every run in the store, oldest first."""
+        client = self.client()
+        experiments = client.search_experiments()
+        runs = client.search_runs([e.experiment_id for e in experiments], max_results=1000)
+        return sorted(runs, key=lambda r: r.info.start_time)
+
+
+def run_app(root: Path, *overrides: str, multirun: bool = False, timeout: float = 600) -> AppResult:
+    """Run ``python -m sensorbot.app`` with its store under ``root``; returns the result."""
+    out = root / ("multirun" if multirun else "out")
+    args = [
+        sys.executable,
+        "-m",
+        "sensorbot.app",
+        *(["-m"] if multirun else []),
+        *overrides,
+        f"tracking.root={root / 'runs'}",
+        f"hydra.run.dir={out}",
+        f"hydra.sweep.dir={out}",
+    ]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "HYDRA_FULL_ERROR": "0"}
+    proc = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=timeout, env=env)
+    uri = f"sqlite:///{root / 'runs' / 'mlflow.db'}"
+    result = AppResult(proc.returncode, proc.stdout + proc.stderr, uri, out)
+    metrics_file = out / "metrics.json"
+    if metrics_file.exists():
+        result.metrics = json.loads(metrics_file.read_text())
+    if (root / "runs" / "mlflow.db").exists() and not multirun:
+        runs = result.runs()
+        if runs:
+            result.run_id = runs[-1].info.run_id
+    return result
+
+
+@pytest.fixture
+def sensorbot_app(tmp_path: Path):
+    """``sensorbot_app("experiment=x", "key=v", multirun=False)`` → :class:`AppResult`."""
+
+    def call(*overrides: str, multirun: bool = False, timeout: float = 600) -> AppResult:
+        return run_app(tmp_path, *overrides, multirun=multirun, timeout=timeout)
+
+    return call
+
+
+@pytest.fixture
+def shared_data() -> Path:
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared data not found at {SHARED_DATA}")
+    return SHARED_DATA
