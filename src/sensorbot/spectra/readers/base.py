@@ -119,9 +119,7 @@ def spectra_to_set(
                 "to a common axis"
             )
         return SpectralSet(axis0.copy(), np.vstack([s.intensities for s in spectra]), labels, metadata)
-    axis, X, report = resample_fn(
-        [s.wavenumbers for s in spectra], [s.intensities for s in spectra], **resample
-    )
+    axis, X, report = resample_fn([s.wavenumbers for s in spectra], [s.intensities for s in spectra], **resample)
     if report.refused:
         names = [spectra[i].name for i in report.refused]
         log.warning("%s: %d spectra refused by resampling: %s", what, len(names), ", ".join(names[:10]))

@@ -49,9 +49,7 @@ class RamppDataset:
         for water in self.waters or list(WATERS):
             matches = sorted(folder.glob(WATERS[water]))
             if len(matches) != 1:
-                raise ValueError(
-                    f"{folder}: expected one file matching {WATERS[water]!r}, found {len(matches)}"
-                )
+                raise ValueError(f"{folder}: expected one file matching {WATERS[water]!r}, found {len(matches)}")
             file = matches[0]
             w, y, names = reader.read_frame(file)
             if axis is None:
@@ -62,7 +60,5 @@ class RamppDataset:
             for name in names:
                 polymer, _, variant = name.partition(" ")
                 labels.append(polymer)
-                rows.append(
-                    {"source": file.name, "name": name, "water": water, "variant": variant.strip() or None}
-                )
+                rows.append({"source": file.name, "name": name, "water": water, "variant": variant.strip() or None})
         return SpectralSet(axis, np.vstack(blocks), np.array(labels), pd.DataFrame(rows))

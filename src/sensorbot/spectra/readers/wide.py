@@ -64,9 +64,7 @@ class WideTableReader:
             raise SpectrumFileError(path, f"needs at least 2 data rows (points), got {len(frame)}")
         axis_col = self.axis_column or frame.columns[0]
         if axis_col not in frame.columns:
-            raise SpectrumFileError(
-                path, f"no axis column {axis_col!r}; columns: {', '.join(frame.columns[:10])}"
-            )
+            raise SpectrumFileError(path, f"no axis column {axis_col!r}; columns: {', '.join(frame.columns[:10])}")
         names = [c for c in frame.columns if c != axis_col]
         for col in [axis_col, *names]:
             if frame[col].dtype.kind not in "fiu":
