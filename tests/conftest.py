@@ -34,28 +34,39 @@ class AppResult:
 
     def runs(self) -> list[Any]:
         """Every run in the store, oldest first."""
-        client = self.client()
-        experiments = client.search_experiments()
-        runs = client.search_runs([e.experiment_id for e in experiments], max_results=1000)
-        return sorted(runs, key=lambda r: r.info.start_time)
+        return store_runs(self.tracking_uri)
+
+
+def store_uri(root: Path) -> str:
+    return f"sqlite:///{root / 'runs' / 'mlflow.db'}"
+
+
+def store_runs(uri: str) -> list[Any]:
+    """Every run in the MLflow store at ``uri``, oldest first."""
+    from mlflow import MlflowClient
+
+    client = MlflowClient(uri)
+    experiments = client.search_experiments()
+    runs = client.search_runs([e.experiment_id for e in experiments], max_results=1000)
+    return sorted(runs, key=lambda r: r.info.start_time)
 
 
 def run_app(root: Path, *overrides: str, multirun: bool = False, timeout: float = 600) -> AppResult:
     """Run ``python -m sensorbot.app`` with its store under ``root``; returns the result."""
     out = root / ("multirun" if multirun else "out")
+    defaults = [f"tracking.root={root / 'runs'}", f"hydra.run.dir={out}", f"hydra.sweep.dir={out}"]
+    given = {o.split("=", 1)[0] for o in overrides}
     args = [
         sys.executable,
         "-m",
         "sensorbot.app",
         *(["-m"] if multirun else []),
         *overrides,
-        f"tracking.root={root / 'runs'}",
-        f"hydra.run.dir={out}",
-        f"hydra.sweep.dir={out}",
+        *(d for d in defaults if d.split("=", 1)[0] not in given),
     ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "HYDRA_FULL_ERROR": "0"}
     proc = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=timeout, env=env)
-    uri = f"sqlite:///{root / 'runs' / 'mlflow.db'}"
+    uri = store_uri(root)
     result = AppResult(proc.returncode, proc.stdout + proc.stderr, uri, out)
     metrics_file = out / "metrics.json"
     if metrics_file.exists():

@@ -62,7 +62,7 @@ class RunContext:
         for conf_dir in self.conf_dirs:
             candidate = conf_dir / group / f"{option}.yaml"
             if candidate.exists():
-                return str(candidate)
+                return display_path(candidate)
         return f"conf/{group}/{option}.yaml"
 
     def node(self, key: str) -> Any:
@@ -131,6 +131,14 @@ class RunContext:
 
     def log_pyfunc_model(self, python_model: Any, name: str = "model", **kwargs: Any) -> str | None:
         return None if self.tracker is None else self.tracker.log_pyfunc_model(python_model, name, **kwargs)
+
+
+def display_path(path: Path) -> str:
+    """``path`` relative to the working directory when it lies below it (shorter error messages)."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def _json_default(value: Any) -> Any:
