@@ -13,17 +13,13 @@ def test_embedded_rampp_counts_labels_and_water():
     assert len(data.classes) == 11
     assert data.metadata["water"].value_counts().to_dict() == {"FW": 64, "SW": 54, "ref": 11}
     assert {"source", "name"} <= set(data.metadata.columns)
-    assert data.wavenumbers[0] == pytest.approx(-26.96249) and data.wavenumbers[-1] == pytest.approx(
-        3681.31383
-    )
+    assert data.wavenumbers[0] == pytest.approx(-26.96249) and data.wavenumbers[-1] == pytest.approx(3681.31383)
 
 
 def test_embedded_copy_equals_shared_data_read_by_pandas(shared_data):
     data = build(DATASET, {"name": "rampp", "path": str(shared_data / "rampp")}).load()
     sw = data.subset(data.where(water="SW"))
-    frame = pd.read_csv(shared_data / "rampp" / "Microplasbial MP variants SW.CSV", sep=";").dropna(
-        axis=1, how="all"
-    )
+    frame = pd.read_csv(shared_data / "rampp" / "Microplasbial MP variants SW.CSV", sep=";").dropna(axis=1, how="all")
     np.testing.assert_array_equal(sw.intensities, frame.iloc[:, 1:].to_numpy().T)
     assert sw.labels.tolist() == [c.strip().split(" ")[0] for c in frame.columns[1:]]
 
