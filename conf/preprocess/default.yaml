@@ -1,0 +1,15 @@
+# The seed's preprocessing chain (§3.5.3): median filter (5 points) -> Symlet wavelet denoising
+# (MATLAB wden 'sqtwolog', soft, 'sln', level 5, sym8) -> adaptive minmax background subtraction
+# (Cao et al. 2007) -> 0..1 min-max normalisation. Intensities in a.u., wavenumbers in cm^-1.
+steps:
+  - name: median_filter
+    window: 5            # points (odd)
+  - name: wavelet_denoise
+    wavelet: sym8
+    level: 5
+    threshold_rule: universal
+    mode: soft
+    noise_scale: first_level
+  - name: adaptive_minmax
+    variant: plain
+  - name: normalize_minmax

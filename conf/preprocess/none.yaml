@@ -1,0 +1,2 @@
+# No preprocessing: the spectra go on as read (e.g. already processed data sets such as RaMPP).
+steps: []
