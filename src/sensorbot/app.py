@@ -19,6 +19,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from sensorbot.experiments.base import RunContext, seed_everything
+from sensorbot.paths import CONF_DIR
 from sensorbot.registry import EXPERIMENT, ConfigError, build
 from sensorbot.tracking import sweep
 from sensorbot.tracking.params import flatten
@@ -27,8 +28,6 @@ from sensorbot.tracking.store import TrackingError
 from sensorbot.tracking.tags import run_tags
 
 log = logging.getLogger("sensorbot")
-
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
 class ExperimentFailed(RuntimeError):

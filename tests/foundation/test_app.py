@@ -21,8 +21,6 @@ def store_with_a_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-
-
 def test_default_run_writes_metrics_and_a_tracked_run_with_a_loadable_model(sensorbot_app) -> None:
     result = sensorbot_app()
     assert result.returncode == 0, result.output
@@ -110,6 +108,7 @@ def test_a_sweep_with_a_failing_job_marks_that_child_and_the_parent_failed(senso
         (["classifier.solver=5"], "classifier (in conf/classifier/lda.yaml).solver: 5 is not a valid"),
         (["tracking.root=/proc/sensorbot-not-writable"], "tracking.root: cannot create the tracking folder"),
         (["dataset.path=/nonexistent/rampp"], "/nonexistent/rampp"),
+        (["tracking.uri=http://127.0.0.1:9"], "cannot reach the MLflow tracking server at http://127.0.0.1:9"),
     ],
 )
 def test_bad_input_is_one_clear_error_and_leaves_the_store_intact(

@@ -9,6 +9,7 @@ to ``metrics.json`` and summarises.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import random
@@ -76,9 +77,14 @@ class RunContext:
         return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
     def build(self, kind: str, key: str | None = None, **extra: Any) -> Any:
-        """Build the component of registry ``kind`` from config key ``key`` (default: ``kind``)."""
+        """Build the component of registry ``kind`` from config key ``key`` (default: ``kind``).
+
+        Datasets come wrapped so that what they load is fingerprinted on the run
+        (tag ``sensorbot.dataset_hash.<key>``), which ``sensorbot-rerun`` checks.
+        """
         key = key or kind
-        return build(REGISTRIES[kind], self.node(key), where=key, source=self.source_of(key), **extra)
+        component = build(REGISTRIES[kind], self.node(key), where=key, source=self.source_of(key), **extra)
+        return HashedDataset(component, key, self) if kind == "dataset" else component
 
     def build_node(self, kind: str, cfg: Mapping[str, Any] | str, where: str, **extra: Any) -> Any:
         """Build from an already extracted node (e.g. one item of a list); ``where`` is its key path."""
@@ -131,6 +137,33 @@ class RunContext:
 
     def log_pyfunc_model(self, python_model: Any, name: str = "model", **kwargs: Any) -> str | None:
         return None if self.tracker is None else self.tracker.log_pyfunc_model(python_model, name, **kwargs)
+
+
+class HashedDataset:
+    """A dataset component whose :meth:`load` also tags the run with the loaded data's content hash."""
+
+    def __init__(self, dataset: Any, key: str, ctx: RunContext) -> None:
+        self._dataset = dataset
+        self._key = key
+        self._ctx = ctx
+
+    def load(self, *args: Any, **kwargs: Any) -> Any:
+        data = self._dataset.load(*args, **kwargs)
+        if self._ctx.tracker is not None:
+            self._ctx.tracker.set_tags({f"sensorbot.dataset_hash.{self._key}": content_hash(data)})
+        return data
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._dataset, name)
+
+
+def content_hash(data: Any) -> str:
+    """SHA-256 of a spectral set's axis, intensities and labels (16 hex digits)."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(data.wavenumbers, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(data.intensities, dtype=np.float64).tobytes())
+    digest.update("\x1f".join(map(str, data.labels)).encode())
+    return digest.hexdigest()[:16]
 
 
 def display_path(path: Path) -> str:

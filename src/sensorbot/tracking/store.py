@@ -43,6 +43,21 @@ def _check_writable(folder: Path, key: str) -> None:
         raise ConfigError(f"{key}: the tracking folder {folder} is not writable; choose another tracking.root.")
 
 
+def check_server(uri: str, timeout_s: float = 5.0) -> None:
+    """Fail fast, before any work, when the MLflow server at ``uri`` does not answer its health check."""
+    import requests
+
+    try:
+        response = requests.get(f"{uri.rstrip('/')}/health", timeout=timeout_s)
+    except requests.RequestException as exc:
+        raise ConfigError(
+            f"tracking.uri: cannot reach the MLflow tracking server at {uri} ({type(exc).__name__}); "
+            "start the server or fix tracking.uri."
+        ) from None
+    if response.status_code != 200:
+        raise ConfigError(f"tracking.uri: {uri}/health answered HTTP {response.status_code}; is it an MLflow server?")
+
+
 def resolve_tracking(tracking: Any, base_dir: Path, experiment: str | None = None) -> TrackingSettings:
     """Resolve the ``tracking`` config node against ``base_dir`` (the directory the user launched from).
 
@@ -57,6 +72,8 @@ def resolve_tracking(tracking: Any, base_dir: Path, experiment: str | None = Non
         if uri.startswith("sqlite:///"):
             db = Path(uri.removeprefix("sqlite:///"))
             _check_writable(db.parent, "tracking.uri")
+        elif uri.startswith(("http://", "https://")):
+            check_server(uri)
         artifacts = tracking.get("artifact_root")
         return TrackingSettings(uri, str(artifacts) if artifacts else None, name)
     root = Path(tracking.get("root") or "runs")

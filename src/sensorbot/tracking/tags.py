@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
@@ -51,4 +52,7 @@ def run_tags(cfg: Any) -> dict[str, str]:
         "sensorbot.git_dirty": dirty,
     }
     tags.update({f"version.{p}": _version(p) for p in PACKAGES})
+    rerun_of = os.environ.get("SENSORBOT_RERUN_OF")
+    if rerun_of:
+        tags["sensorbot.rerun_of"] = rerun_of
     return tags
