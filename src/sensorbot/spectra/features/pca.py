@@ -25,6 +25,17 @@ def n_components_for_variance(explained_variance_ratio: np.ndarray, variance: fl
     return np.argmax(reached, axis=-1) + 1
 
 
+def orient_by_scores(scores: np.ndarray) -> np.ndarray:
+    """Signs (±1 per component) making each component's largest-magnitude training score positive.
+
+    PCA fixes components only up to sign; one deterministic rule shared by :class:`PCAFeatures` and
+    the per-fold Gram-matrix PCA makes both give the same scores (``scores`` is ``(..., n, k)``).
+    """
+    rows = np.argmax(np.abs(scores), axis=-2)
+    picked = np.take_along_axis(scores, rows[..., None, :], axis=-2)[..., 0, :]
+    return np.where(picked < 0, -1.0, 1.0)
+
+
 def check_component_request(n_components: int | None, n_samples: int, n_features: int) -> None:
     """A clear error when more components are requested than the data can have."""
     limit = min(n_samples, n_features)
@@ -43,7 +54,8 @@ class PCAFeatures(TransformerMixin, BaseEstimator):
     explain at least that fraction of the total variance; ``n_components`` (if given) fixes the number
     and overrides ``variance``. Fitted attributes mirror scikit-learn's PCA (``mean_``,
     ``components_``, ``explained_variance_``, ``explained_variance_ratio_``, ``n_components_``); the
-    decomposition itself is scikit-learn's full SVD, so the subspace equals ``sklearn.decomposition.PCA``.
+    decomposition itself is scikit-learn's full SVD, so the subspace equals ``sklearn.decomposition.PCA``;
+    each component is oriented so that its largest-magnitude training score is positive.
     """
 
     def __init__(self, variance: float = 0.95, n_components: int | None = None) -> None:
@@ -63,9 +75,11 @@ class PCAFeatures(TransformerMixin, BaseEstimator):
             k = self.n_components
         else:
             k = int(n_components_for_variance(full.explained_variance_ratio_, self.variance))
+        components = full.components_[:k]
+        components = components * orient_by_scores((X - full.mean_) @ components.T)[:, None]
         # Contiguous copies: a reloaded (skops) model then runs the very same BLAS path, bit for bit.
         self.mean_ = np.ascontiguousarray(full.mean_)
-        self.components_ = np.ascontiguousarray(full.components_[:k])
+        self.components_ = np.ascontiguousarray(components)
         self.explained_variance_ = np.ascontiguousarray(full.explained_variance_[:k])
         self.explained_variance_ratio_ = np.ascontiguousarray(full.explained_variance_ratio_[:k])
         self.n_components_ = k

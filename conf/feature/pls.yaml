@@ -1,0 +1,3 @@
+# PLS X scores (supervised; refit on every evaluation fold).
+name: pls
+n_components: 5
