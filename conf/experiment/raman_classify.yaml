@@ -1,0 +1,15 @@
+# @package _global_
+# Classify spectra of any dataset with a model logged by raman_train:
+#   sensorbot experiment=raman_classify task.model=<run id | runs:/<id>/model | path> dataset=...
+defaults:
+  - /dataset: rampp
+  - _self_
+
+task:
+  name: raman_classify
+  model: ???          # required: run id, MLflow model URI, or local path
+  select: {}
+  exclude: {}
+  label_key: null
+  relabel: {}
+  resample: null

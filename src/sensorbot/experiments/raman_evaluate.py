@@ -1,0 +1,67 @@
+"""``raman_evaluate``: cross-validate preprocessing + features + classifier with any evaluator (seed §3.5.4).
+
+Everything comes from the config: ``dataset``, ``preprocess``, ``feature``, ``classifier``,
+``evaluator`` (``leave_one_out``, ``leave_one_group_out`` on a metadata key, ``split``,
+``stratified_kfold``). Logs accuracy, balanced accuracy, per-group accuracy (the seed's Tables
+3.2–3.4), confusion matrix, per-spectrum predictions with confidence (``predictions.tsv``), pie
+charts per group (Figure 3.5) and timings.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.registry import EXPERIMENT
+from sensorbot.spectra.classification import Selection, build_pipeline, component_title, evaluate, log_evaluation
+from sensorbot.spectra.evaluation.folds import Evaluator
+
+log = logging.getLogger(__name__)
+
+
+@EXPERIMENT.register("raman_evaluate")
+class RamanEvaluate(Experiment):
+    """Cross-validated classification of the selected spectra.
+
+    ``select``/``exclude`` (metadata filters), ``label_key`` (class from a metadata field),
+    ``relabel`` (merge or rename classes) and ``resample`` (common axis, cm⁻¹) choose the spectra and
+    labels (see :mod:`sensorbot.spectra.classification`); ``fast: false`` turns off the exact
+    shortcuts (Gram-matrix fold PCA, batched MLP) and refits clones fold by fold.
+    """
+
+    def __init__(
+        self,
+        select: dict[str, Any] | None = None,
+        exclude: dict[str, Any] | None = None,
+        label_key: str | None = None,
+        relabel: dict[str, str] | None = None,
+        resample: dict[str, Any] | None = None,
+        fast: bool = True,
+    ) -> None:
+        self.selection = Selection(select or {}, exclude or {}, label_key, relabel or {}, resample)
+        self.fast = fast
+
+    def evaluator(self, ctx: RunContext) -> Evaluator:
+        return ctx.build("evaluator")
+
+    def run(self, ctx: RunContext) -> dict[str, float]:
+        data = self.selection.apply(ctx.build("dataset").load())
+        evaluator = self.evaluator(ctx)
+        title = component_title(ctx)
+        log.info("%s: %d spectra, classes %s, evaluator %s", title, len(data), data.classes, evaluator.kind)
+        result, prepared, failures = evaluate(
+            data, build_pipeline(ctx), ctx.build("feature"), ctx.build("classifier"), evaluator, self.fast
+        )
+        metrics = log_evaluation(ctx, result, prepared, failures, title)
+        log.info(
+            "%s %s: accuracy %.4f, balanced %.4f over %d spectra in %d folds (%.3f s)",
+            title,
+            evaluator.kind,
+            metrics["accuracy"],
+            metrics["balanced_accuracy"],
+            int(metrics["n_spectra_tested"]),
+            int(metrics["n_folds"]),
+            metrics["time_total_s"],
+        )
+        return metrics
