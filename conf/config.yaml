@@ -1,8 +1,9 @@
 # sensorbot's primary config. Pick an experiment with experiment=<name>; every run is tracked in MLflow.
+# _self_ first, so that experiment files override the values below (seed, objective, hydra settings).
 defaults:
+  - _self_
   - tracking: default
   - experiment: raman_baseline
-  - _self_
 
 # Seeds Python, numpy and torch for the run; `sensorbot -m seed=1,2,3` repeats an experiment.
 seed: 0
@@ -18,3 +19,6 @@ hydra:
   callbacks:
     mlflow_sweep:
       _target_: sensorbot.tracking.sweep.MlflowSweepCallback
+
+# Metric that the run returns to an optimising sweeper (e.g. hydra/sweeper=optuna); null returns all metrics.
+objective: null

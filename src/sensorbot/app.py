@@ -93,11 +93,22 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     return metrics
 
 
+def objective_value(cfg: DictConfig, metrics: dict[str, float]) -> Any:
+    """What the job returns to the sweeper: the ``objective`` metric if configured, else all metrics."""
+    name = cfg.get("objective")
+    if not name:
+        return metrics
+    if name not in metrics:
+        raise ConfigError(f"objective: the run has no metric {name!r}; its metrics: {', '.join(sorted(metrics))}.")
+    return metrics[name]
+
+
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def _hydra_main(cfg: DictConfig) -> Any:
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
     try:
-        return run_experiment(cfg)
+        metrics = run_experiment(cfg)
+        return objective_value(cfg, metrics)
     except (ConfigError, TrackingError, FileNotFoundError) as exc:
         message = f"sensorbot: error: {exc}"
         log.error(message)

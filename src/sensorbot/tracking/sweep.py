@@ -83,6 +83,8 @@ class MlflowSweepCallback(Callback):
                 experiment=settings.experiment,
             )
             _open_parent = {k: str(v) for k, v in state.items() if v is not None}
+            _open_parent["sweep_dir"] = str(config.hydra.sweep.dir)
+            _open_parent["objective"] = str(config.get("objective") or "objective")
         except Exception as exc:  # noqa: BLE001 - recorded; every job then fails loudly
             state["error"] = f"{type(exc).__name__}: {exc}"
             log.error("sensorbot: could not create the sweep's parent MLflow run: %s", state["error"])
@@ -165,4 +167,18 @@ def finish_sweep() -> None:
         names = "; ".join(c.data.tags.get(OVERRIDES_TAG, c.info.run_id) for c in failed)
         client.set_tag(parent.info.run_id, "sensorbot.failed_jobs", names[:5000])
         log.error("sensorbot: %d of %d sweep jobs failed: %s", len(failed), len(statuses), names)
+    log_best_trial(client, parent.info.run_id, Path(state["sweep_dir"]), state["objective"])
     client.set_terminated(parent.info.run_id, status="FAILED" if failed else "FINISHED")
+
+
+def log_best_trial(client: Any, run_id: str, sweep_dir: Path, objective: str) -> None:
+    """Copy an optimising sweeper's result (``optimization_results.yaml``) onto the parent run."""
+    results = sweep_dir / "optimization_results.yaml"
+    if not results.exists():
+        return
+    found = OmegaConf.to_container(OmegaConf.load(results))
+    for key, value in (found.get("best_params") or {}).items():
+        client.log_param(run_id, f"best.{key}", value)
+    if isinstance(found.get("best_value"), int | float):
+        client.log_metric(run_id, f"best_{objective}", float(found["best_value"]))
+    client.log_artifact(run_id, str(results))

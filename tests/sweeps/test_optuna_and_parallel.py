@@ -1,0 +1,48 @@
+"""Sweeps at scale: Optuna search logs trials as children and the best parameters on the parent;
+a parallel 16-job sweep on the embedded SQLite store loses no run."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def _parent_and_children(result):
+    runs = result.runs()
+    parents = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    children = [r for r in runs if "mlflow.parentRunId" in r.data.tags]
+    assert len(parents) == 1, [r.info.run_name for r in parents]
+    return parents[0], children
+
+
+def test_optuna_trials_are_child_runs_and_the_parent_holds_the_best(sensorbot_app) -> None:
+    result = sensorbot_app("experiment=tune_raman_svm", "hydra.sweeper.n_trials=3", multirun=True)
+    assert result.returncode == 0, result.output
+    parent, children = _parent_and_children(result)
+    assert len(children) == 3 and all(c.info.status == "FINISHED" for c in children)
+    best = max(children, key=lambda c: c.data.metrics["balanced_accuracy"])
+    assert parent.data.metrics["best_balanced_accuracy"] == pytest.approx(best.data.metrics["balanced_accuracy"])
+    assert float(parent.data.params["best.classifier.C"]) == pytest.approx(float(best.data.params["classifier.C"]))
+    assert parent.data.params["best.classifier.gamma"] == best.data.params["classifier.gamma"]
+    variances = {c.data.params["feature.variance"] for c in children}
+    assert len(variances) == 3, "Optuna should have proposed a different PCA variance per trial"
+
+
+@pytest.mark.slow
+def test_sixteen_parallel_jobs_with_one_failure_lose_no_run(sensorbot_app) -> None:
+    steps = ",".join(["2.0", "-1.0", *[f"{2.0 + 0.25 * i}" for i in range(1, 15)]])
+    result = sensorbot_app(
+        "hydra/launcher=joblib", "hydra.launcher.n_jobs=4", f"task.step={steps}", "classifier=knn",
+        multirun=True, timeout=900,
+    )  # fmt: skip
+    assert result.returncode != 0
+    parent, children = _parent_and_children(result)
+    assert len(children) == 16
+    finished = [c for c in children if c.info.status == "FINISHED"]
+    failed = [c for c in children if c.info.status == "FAILED"]
+    assert len(finished) == 15 and len(failed) == 1
+    assert failed[0].data.params["task.step"] == "-1.0"
+    for child in finished:
+        assert {"accuracy", "balanced_accuracy", "n_test"} <= set(child.data.metrics)
+        assert child.data.params["classifier.name"] == "knn" and "seed" in child.data.params
+    assert len({c.data.params["task.step"] for c in children}) == 16
+    assert parent.info.status == "FAILED" and parent.data.tags["sensorbot.n_failed_jobs"] == "1"
