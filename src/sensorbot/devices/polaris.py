@@ -34,17 +34,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-import crcmod
 import numpy as np
 
+from sensorbot.devices.checksums import crc16_arc
 from sensorbot.devices.emulator import EmulatedDevice, emulator
 from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink
 from sensorbot.registry import DEVICE
 
 log = logging.getLogger(__name__)
 
-crc16_arc = crcmod.mkCrcFun(0x18005, rev=True, initCrc=0x0000, xorOut=0x0000)
-"""CRC-16/ARC (polynomial 0x8005 reflected, init 0): the NDI checksum. Check value of b'123456789': 0xBB3D."""
 
 ERRORS: dict[int, str] = {
     0x01: "invalid command",
