@@ -26,6 +26,8 @@ from sensorbot.spectra.binning import interpolation_operator
 from sensorbot.spectra.evaluation.engine import check_finite
 
 AXIS_TOLERANCE = 1e-6  # cm⁻¹: axes closer than this are the same axis
+# Packages whose types a model file may contain (their classes are data holders, not arbitrary code).
+TRUSTED_PACKAGES = ("sensorbot", "sklearn", "numpy", "scipy")
 
 
 class IncompatibleAxis(ValueError):
@@ -136,11 +138,11 @@ class SpectralModel:
 
     @classmethod
     def load(cls, path: Path | str) -> SpectralModel:
-        """Read a model written by :meth:`save`; refuses types other than sensorbot's and skops' trusted ones."""
+        """Read a model written by :meth:`save`; refuses types outside sensorbot, scikit-learn, numpy, scipy."""
         import skops.io
 
         untrusted = skops.io.get_untrusted_types(file=path)
-        foreign = [t for t in untrusted if not t.startswith("sensorbot.")]
+        foreign = [t for t in untrusted if t.split(".", 1)[0] not in TRUSTED_PACKAGES]
         if foreign:
             raise ValueError(f"{path}: refusing to load a model with untrusted types {foreign}")
         state = skops.io.load(path, trusted=untrusted)
