@@ -60,5 +60,5 @@ class RamppDataset:
             for name in names:
                 polymer, _, variant = name.partition(" ")
                 labels.append(polymer)
-                rows.append({"source": file.name, "name": name, "water": water, "variant": variant.strip() or None})
+                rows.append({"source": str(file), "name": name, "water": water, "variant": variant.strip() or None})
         return SpectralSet(axis, np.vstack(blocks), np.array(labels), pd.DataFrame(rows))

@@ -1,0 +1,13 @@
+# @package _global_
+# Query the spectral library by metadata and export the matches (wide TSV with a metadata header block):
+#   sensorbot experiment=library_query 'dataset.where={water: SW, label: [PS, PE]}'
+#   sensorbot experiment=library_query 'dataset.where={material: silicon, laser_wl: 785}' dataset.resample='{start: 200, stop: 1800, step: 2}'
+# Any other experiment takes the same query as its input with dataset=library_query.
+defaults:
+  - /dataset: library_query
+  - _self_
+
+task:
+  name: library_query
+  export: tsv            # tsv | csv | none
+  group: null            # name: also save the matches as a group file (groups.yaml)

@@ -1,0 +1,62 @@
+"""``library_import``: store the spectra of any dataset in the spectral library (seed §3.5.2.1).
+
+Datasets that read files (``files``, ``ramanchada2``) give their spectra on their own axes
+(``load_spectra``); others their loaded set. One transaction: all spectra are stored or none; content
+duplicates are skipped (or refused with ``on_duplicate: error``).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.spectra.library import SpectralLibrary
+
+log = logging.getLogger(__name__)
+
+
+@EXPERIMENT.register("library_import")
+class LibraryImport(Experiment):
+    """Import ``dataset`` into the library at ``url`` (SQLAlchemy URL or SQLite path; default runs/library.db)."""
+
+    def __init__(
+        self, url: str | None = None, on_duplicate: str = "skip", note: str | None = None, raw_axes: bool = True
+    ) -> None:
+        if on_duplicate not in ("skip", "error"):
+            raise ValueError(f"on_duplicate must be 'skip' or 'error', got {on_duplicate!r}")
+        self.url = url
+        self.on_duplicate = on_duplicate
+        self.note = note
+        self.raw_axes = raw_axes
+
+    def run(self, ctx: RunContext) -> dict[str, float]:
+        dataset = ctx.build("dataset")
+        if self.raw_axes and hasattr(dataset, "load_spectra"):
+            spectra = dataset.load_spectra()
+        else:
+            spectra = dataset.load().spectra()
+        if not spectra:
+            raise ConfigError("dataset: no spectra to import")
+        library = SpectralLibrary(self.url)
+        start = time.perf_counter()
+        report = library.import_spectra(spectra, on_duplicate=self.on_duplicate, batch_note=self.note)
+        seconds = time.perf_counter() - start
+        ctx.log_json(
+            {
+                "url": library.url,
+                "n_input": report.n_input,
+                "imported_ids": report.ids,
+                "duplicates": [spectra[i].name for i in report.duplicates],
+            },
+            "library_import.json",
+        )
+        log.info("imported %d of %d spectra into %s", report.n_imported, report.n_input, library.url)
+        return {
+            "n_spectra_input": float(report.n_input),
+            "n_spectra_imported": float(report.n_imported),
+            "n_duplicates": float(len(report.duplicates)),
+            "library_size": float(library.count()),
+            "import_time_s": seconds,
+        }
