@@ -20,6 +20,8 @@ Wire format (NDI combined API, the part implemented here):
   then the uint16 body CRC. Little-endian throughout.
 
 Frames advance at the tracker's 60 Hz; a tool the cameras cannot see is reported MISSING (not frozen).
+The emulator also takes ``SIMPOSE <h> x y z q0 qx qy qz`` (not an NDI command): the physical world
+moving tool ``h``, used by simulations (pivoting, touching fiducials).
 ``scikit-surgerynditracker``/``ndicapy`` are not installable here (ndicapy has no wheel in our package
 index), so the protocol peer in the tests is this module's own codec, checked against the NDI
 documentation's field layout and the CRC-16/ARC check value.
@@ -403,6 +405,18 @@ class PolarisEmulator(EmulatedDevice):
             return encode_reply("OKAY")
         if command == "TSTOP":
             self.tracking_since = None
+            return encode_reply("OKAY")
+        if command == "SIMPOSE":
+            # Emulator only (not NDI): the world moves tool HH to x y z (mm), q0 qx qy qz.
+            try:
+                handle, *values = params.split()
+                tool = self.tools[int(handle, 16)]
+                x, y, z, *q = (float(v) for v in values)
+            except (ValueError, KeyError):
+                raise NdiError(0x07) from None
+            if len(q) != 4:
+                raise NdiError(0x07)
+            tool.position_mm, tool.quaternion, tool.motion_radius_mm = (x, y, z), tuple(q), 0.0
             return encode_reply("OKAY")
         if command in ("TX", "BX"):
             if not tracking:

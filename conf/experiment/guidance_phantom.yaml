@@ -1,0 +1,45 @@
+# @package _global_
+# Automated scanning of a phantom with the emulated AESOP 1000, VERAX and Polaris (seed ch. 4, issue 8):
+# fiducial registration, scan plan, acquisition, classification, OpenIGTLink markers, AR overlay.
+#   sensorbot experiment=guidance_phantom                       # true robot model
+#   sensorbot experiment=guidance_phantom robot=aesop1000_perturbed  # tracking with a wrong model
+defaults:
+  - /robot: aesop1000                 # the model used for IK and tracking
+  - /robot@world_robot: aesop1000     # the robot the emulator simulates (the truth)
+  - /phantom: skull_plastics
+  - /dataset: rampp
+  - /feature: pca
+  - /classifier: lda
+  - _self_
+
+# Preprocessing of the in-run classifier (the acquired spectra are raw dark-corrected counts).
+preprocess:
+  steps:
+    - name: normalize_minmax
+
+task:
+  name: guidance_phantom
+  model_uri: null               # an MLflow model from raman_train (runs:/<run id>/model); null = train here
+  train: {water: [FW, ref]}     # metadata filter: spectra the in-run classifier is trained on
+  serve: {water: [SW]}          # spectra the emulated spectrometer serves (held out from training)
+  axis_cm1: [210.0, 3190.0, 4.0]  # start, stop, step of the in-run model's axis, cm^-1
+  image_in_base: {xyz: [650.0, 0.0, -100.0], euler_zyz: [0.0, 0.0, 0.0]}  # phantom pose in the robot base, mm/rad
+  ee_t_rp: null                 # probe tip in the robot's tool frame (4x4, mm); null = the tool frame itself
+  plan: null                    # scan plan; null = the phantom's own plan
+  velocity_limits: [200.0, 3.0, 3.0, 3.0, 3.0, 3.0]  # emulated AESOP joint speeds, mm/s and rad/s
+  settle_s: 0.05                # hold after reaching a target before acquiring, s
+  still_tolerance_mm: 0.2       # probe motion allowed during an acquisition, mm
+  integration_time_us: 50000    # spectrometer integration time, us
+  touch_noise_mm: 0.1           # RMS error of touching a fiducial, mm
+  material_tolerance_mm: 0.5    # a tip this close to an object's surface touches it, mm
+  min_signal_counts: 200.0      # dark-corrected peak below this = nothing in front of the probe
+  igtl_port: 18944              # OpenIGTLink server port for 3D Slicer (0 = any free port)
+  ik_restarts: 8
+  ar:                           # AR overlay (seed §4.4.7); null to skip
+    camera: {fx: 800.0, fy: 800.0, cx: 320.0, cy: 240.0, width: 640, height: 480}  # pixels
+    tracker_in_image: {xyz: [0.0, -900.0, 600.0], euler_zyz: [0.0, 0.0, 0.0]}  # Polaris pose in image coords
+    camera_in_marker: {xyz: [0.0, 0.0, 0.0], euler_zyz: [0.0, 0.0, 0.0]}       # hand-eye: camera in its marker frame
+    tip_in_marker_mm: [0.0, 0.0, -120.0]  # the camera's touching tip in its marker frame (found by pivoting)
+    eye_mm: [0.0, -160.0, 190.0]  # where the camera looks from (image coords)
+    look_at_mm: [0.0, 0.0, 0.0]
+    pivot_poses: 12

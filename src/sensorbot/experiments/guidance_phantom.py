@@ -1,0 +1,420 @@
+"""``guidance_phantom``: automated scanning of a phantom with the emulated AESOP, VERAX and Polaris (seed ch. 4).
+
+The whole chain of issue 8 against emulators running as separate processes:
+
+1. **World** — the phantom (``phantom``, image coordinates) lies at ``image_in_base`` in the robot's
+   base frame; the emulated AESOP simulates ``world_robot`` (the truth), the tracking uses ``robot``
+   (the model; ``robot=aesop1000_perturbed`` shows what model errors do). The emulated spectrometer
+   serves held-out real spectra (``serve``) of the material at the true probe tip.
+2. **Registration** — the robot touches each fiducial (the "operator" steers it with the true
+   kinematics, with ``touch_noise_mm`` of localisation error); the model FK of the read joints and
+   the fiducials' image coordinates give ``S_T_B`` (closed-form fit, FRE per fiducial, TRE).
+3. **Scan** — for each plan target: inverse kinematics of the model to the target, move (tracking
+   streamed to OpenIGTLink as it moves), settle, check the probe is still, acquire, classify (the
+   ``model_uri`` MLflow model, or a model trained here on ``train``), place a marker (POINT per class).
+4. **AR** — with ``ar`` set: pivot-calibrate the camera's tip with the emulated Polaris, register
+   the tracker to the image by touching the fiducials with it, then draw the phantom and the markers
+   over a frame rendered from the true camera pose (overlay PNG logged).
+
+Everything is recorded (``session/``) and replays with ``experiment=guidance_replay``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.guidance.scan_session import percentile_ms
+from sensorbot.registry import EXPERIMENT, ConfigError
+
+log = logging.getLogger(__name__)
+
+
+def _pose(node: dict[str, Any] | None, where: str) -> np.ndarray:
+    from sensorbot.kinematics.dh import transform_from_spec
+
+    if node is None:
+        return np.eye(4)
+    try:
+        return transform_from_spec(node.get("xyz", (0, 0, 0)), node.get("euler_zyz", (0, 0, 0)))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: expected {{xyz: [x, y, z] mm, euler_zyz: [a, b, c] rad}}, got {node!r}") from exc
+
+
+def _quaternion(rotation: np.ndarray) -> list[float]:
+    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
+    return [w, x, y, z]
+
+
+@EXPERIMENT.register("guidance_phantom")
+class GuidancePhantom(Experiment):
+    """Automated emulated phantom scan; see the module docstring for the steps and parameters."""
+
+    def __init__(
+        self,
+        model_uri: str | None = None,
+        train: dict[str, Any] | None = None,
+        serve: dict[str, Any] | None = None,
+        axis_cm1: list[float] | None = None,
+        image_in_base: dict[str, Any] | None = None,
+        ee_t_rp: list[list[float]] | None = None,
+        plan: dict[str, Any] | None = None,
+        velocity_limits: list[float] | None = None,
+        settle_s: float = 0.05,
+        still_tolerance_mm: float = 0.2,
+        integration_time_us: int = 50_000,
+        touch_noise_mm: float = 0.1,
+        material_tolerance_mm: float = 0.5,
+        min_signal_counts: float = 200.0,
+        igtl_port: int = 0,
+        ar: dict[str, Any] | None = None,
+        ik_restarts: int = 8,
+    ) -> None:
+        self.model_uri = model_uri
+        self.train = train or {"water": ["FW", "ref"]}
+        self.serve = serve or {"water": ["SW"]}
+        self.axis_cm1 = axis_cm1 or [210.0, 3190.0, 4.0]
+        self.image_in_base = image_in_base
+        self.ee_t_rp = ee_t_rp
+        self.plan = plan
+        self.velocity_limits = velocity_limits
+        self.settle_s = settle_s
+        self.still_tolerance_mm = still_tolerance_mm
+        self.integration_time_us = integration_time_us
+        self.touch_noise_mm = touch_noise_mm
+        self.material_tolerance_mm = material_tolerance_mm
+        self.min_signal_counts = min_signal_counts
+        self.igtl_port = igtl_port
+        self.ar = ar
+        self.ik_restarts = ik_restarts
+
+    # ------------------------------------------------------------------------------------------ setup
+    def _model(self, ctx: RunContext, data: Any) -> Any:
+        """The spectral classifier: the configured MLflow model, or one trained on ``train`` spectra."""
+        if self.model_uri:
+            import mlflow.pyfunc
+
+            return mlflow.pyfunc.load_model(self.model_uri)
+        from sensorbot.spectra.binning import resample
+        from sensorbot.spectra.classification import build_pipeline
+        from sensorbot.spectra.model import SpectralSet
+        from sensorbot.spectra.model_bundle import fit_spectral_model
+
+        chosen = data.subset(data.where(**self.train))
+        start, stop, step = self.axis_cm1
+        axis, X, report = resample(chosen.wavenumbers, chosen.intensities, start, stop, step, mode="interpolate")
+        chosen = chosen.subset(report.kept)
+        training = SpectralSet(axis, X, chosen.labels, chosen.metadata.reset_index(drop=True))
+        model, failures = fit_spectral_model(
+            training, build_pipeline(ctx), ctx.build("feature"), ctx.build("classifier"), {"train": self.train}
+        )
+        if failures:
+            log.warning("%d training spectra failed preprocessing and were left out", len(failures))
+        return model
+
+    def run(self, ctx: RunContext) -> dict[str, float]:
+        from sensorbot.devices.aesop import AesopRobot
+        from sensorbot.devices.emulator import EmulatorProcess
+        from sensorbot.devices.verax import VeraxSpectrometer, write_library
+        from sensorbot.guidance.fiducial_registration import fit_fiducials
+        from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher
+        from sensorbot.guidance.phantom import Phantom, plan_targets
+        from sensorbot.guidance.scan_session import ScanPipeline, SessionRecorder, SpectrumClassifier
+        from sensorbot.guidance.tracking import ProbeTracker
+
+        phantom_node = ctx.node("phantom")
+        try:
+            phantom = Phantom.from_node(phantom_node)
+            targets = plan_targets(self.plan or phantom_node.get("plan") or {})
+        except ValueError as exc:
+            raise ConfigError(f"phantom / task.plan ({ctx.source_of('phantom')}): {exc}") from exc
+        model_robot = ctx.build("robot_model", "robot").robot
+        world_node = ctx.node("world_robot")
+        world_robot = ctx.build("robot_model", "world_robot").robot
+        b_t_s_true = _pose(self.image_in_base, "task.image_in_base")
+        s_t_b_true = np.linalg.inv(b_t_s_true)
+        ee_t_rp = np.eye(4) if self.ee_t_rp is None else np.asarray(self.ee_t_rp, dtype=float)
+        # The probe is part of both robots' tool chain (world: the true probe; model: the configured one).
+        world_probe = dataclasses.replace(world_robot, tool=world_robot.tool @ ee_t_rp)
+        model_probe = dataclasses.replace(model_robot, tool=model_robot.tool @ ee_t_rp)
+        rng = ctx.rng(11)
+
+        data = ctx.build("dataset").load()
+        served = data.subset(data.where(**self.serve))
+        missing = sorted(set(phantom.materials) - set(served.labels))
+        if missing:
+            raise ConfigError(f"phantom materials {missing} have no spectra among the served ones ({self.serve})")
+        library = write_library(
+            ctx.artifact_path("session/served_library.npz"), served.wavenumbers, served.intensities, served.labels
+        )
+        classify = SpectrumClassifier(self._model(ctx, data), self.min_signal_counts)
+
+        recorder = SessionRecorder(ctx.artifact_path("session/.keep").parent)
+        if hasattr(classify.model, "save"):
+            classify.model.save(ctx.artifact_path("session/model.skops"))
+        aesop_params: dict[str, Any] = {"robot": world_node}
+        if self.velocity_limits is not None:
+            aesop_params["velocity_limits"] = self.velocity_limits
+        verax_params = {"library_npz": str(library), "seed": ctx.seed}
+        started = time.monotonic()
+        with (
+            EmulatorProcess("aesop", params=aesop_params) as aesop_emu,
+            EmulatorProcess("verax", params=verax_params) as verax_emu,
+            IgtlServer(port=self.igtl_port) as server,
+        ):
+            robot = AesopRobot(url=aesop_emu.url)
+            spectrometer = VeraxSpectrometer(url=verax_emu.url, integration_time_us=self.integration_time_us)
+            robot.connect()
+            spectrometer.connect()
+            try:
+                return self._scan(
+                    ctx, phantom, targets, robot, spectrometer, server, recorder, classify,
+                    model_probe, world_probe, s_t_b_true, rng, started,
+                    fit_fiducials, MarkerPublisher, ScanPipeline, ProbeTracker,
+                )  # fmt: skip
+            finally:
+                spectrometer.close()
+                robot.close()
+                recorder.close()
+
+    # ------------------------------------------------------------------------------------------- scan
+    def _ik(
+        self, robot: Any, target_base: np.ndarray, q_now: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray | None:
+        from sensorbot.kinematics.ik import ik_position
+
+        starts = np.vstack([q_now, robot.random_configurations(rng, self.ik_restarts)])
+        result = ik_position(robot, np.repeat(target_base[None], len(starts), axis=0), starts, tol_mm=1e-6)
+        if not result.converged.any():
+            return None
+        good = np.flatnonzero(result.converged)
+        # Prefer the solution closest to where the robot is (shortest move).
+        return result.q[good[np.argmin(np.abs(result.q[good] - q_now).sum(axis=1))]]
+
+    def _move_tracking(self, robot: Any, pipeline: Any, q: np.ndarray, timeout_s: float = 60.0) -> tuple[int, float]:
+        """Move to ``q`` while streaming every joint reading; returns (readings, seconds)."""
+        robot.move_to(q, wait=False)
+        start = time.monotonic()
+        readings = 0
+        settled_at = None
+        while True:
+            device_time, joints = robot.joints()
+            pipeline.on_joints(joints, device_time)
+            readings += 1
+            now = time.monotonic()
+            if np.allclose(joints, q, atol=1e-7):
+                settled_at = settled_at or now
+                if now - settled_at >= self.settle_s:
+                    break
+            if now - start > timeout_s:
+                raise TimeoutError(f"robot did not reach {q} within {timeout_s} s")
+        return readings, time.monotonic() - start
+
+    def _scan(
+        self, ctx, phantom, targets, robot, spectrometer, server, recorder, classify,
+        model_probe, world_probe, s_t_b_true, rng, started,
+        fit_fiducials, MarkerPublisher, ScanPipeline, ProbeTracker,
+    ) -> dict[str, float]:  # fmt: skip
+        # --- registration: touch the fiducials (steered by the true kinematics) ----------------------
+        b_t_s_true = np.linalg.inv(s_t_b_true)
+        tracker = ProbeTracker(model_probe, ee_t_rp=np.eye(4))
+        pipeline = ScanPipeline(tracker, classify, recorder, server, MarkerPublisher(server))
+        readings, moving_s = 0, 0.0
+        _, q_now = robot.joints()
+        touched = []
+        for fiducial in phantom.fiducials_mm:
+            goal = (
+                b_t_s_true[:3, :3] @ fiducial + b_t_s_true[:3, 3] + rng.normal(0, self.touch_noise_mm / np.sqrt(3), 3)
+            )
+            q = self._ik(world_probe, goal, q_now, rng)
+            if q is None:
+                raise ConfigError(
+                    f"fiducial {fiducial.tolist()} mm is out of the robot's reach: move task.image_in_base"
+                )
+            n, s = self._move_tracking(robot, pipeline, q)
+            readings, moving_s = readings + n, moving_s + s
+            _, q_now = robot.joints()
+            touched.append(model_probe.positions(q_now[None])[0])
+        fit = fit_fiducials(np.array(touched), phantom.fiducials_mm)
+        tracker.s_t_b = fit.matrix
+        recorder.header(
+            {
+                "s_t_b": fit.matrix,
+                "ee_t_rp": np.eye(4),
+                "robot": ctx.node("robot"),
+                "tool_probe": model_probe.tool,
+                "fiducials_mm": phantom.fiducials_mm,
+                "fre_per_fiducial_mm": fit.fre_per_fiducial_mm,
+                "model": "model.skops" if hasattr(classify.model, "save") else self.model_uri,
+                "min_signal_counts": self.min_signal_counts,
+            }
+        )
+        # --- scan ------------------------------------------------------------------------------------
+        spectrometer.laser(True)
+        spectrometer.dark()
+        wavenumbers = spectrometer.wavenumbers()
+        s_t_b_inverse = np.linalg.inv(fit.matrix)
+        unreachable = rejected_motion = 0
+        truths, errors, labels = [], [], []
+        scan_start = time.monotonic()
+        for target in targets:
+            goal = s_t_b_inverse[:3, :3] @ target + s_t_b_inverse[:3, 3]
+            q = self._ik(model_probe, goal, q_now, rng)
+            if q is None:
+                unreachable += 1
+                continue
+            n, s = self._move_tracking(robot, pipeline, q)
+            readings, moving_s = readings + n, moving_s + s
+            for _attempt in range(3):
+                _, q_before = robot.joints()
+                true_tip = (s_t_b_true @ np.append(world_probe.positions(q_before[None])[0], 1.0))[:3]
+                material = phantom.material_at(true_tip[None], self.material_tolerance_mm)[0]
+                spectrometer.command(f"SIM SAMPLE {material or 'NONE'}")
+                counts = spectrometer.intensities(correct_dark_counts=True)
+                received = time.monotonic()
+                _, q_after = robot.joints()
+                moved = np.linalg.norm(model_probe.positions(q_after[None]) - model_probe.positions(q_before[None]))
+                if moved <= self.still_tolerance_mm:
+                    break
+                rejected_motion += 1
+            truth = {"true_label": material, "true_tip_mm": true_tip, "target_mm": target}
+            marker = pipeline.on_spectrum(wavenumbers, counts, q_after, extra=truth, received_s=received)
+            truths.append(material)
+            labels.append(marker.label if marker else "")
+            if marker is not None:
+                errors.append(float(np.linalg.norm(marker.position_mm - true_tip)))
+        scan_s = time.monotonic() - scan_start
+        spectrometer.laser(False)
+        truths_a, labels_a = np.array(truths), np.array(labels)
+        placed = labels_a != ""
+        metrics = {
+            "n_targets": float(len(targets)),
+            "n_markers": float(placed.sum()),
+            "unreachable_targets": float(unreachable),
+            "acquisitions_rejected_motion": float(rejected_motion),
+            "marker_accuracy": float(np.mean(labels_a[placed] == truths_a[placed])) if placed.any() else float("nan"),
+            "detection_accuracy": float(np.mean(placed == (truths_a != ""))) if len(truths_a) else float("nan"),
+            "marker_position_error_mean_mm": float(np.mean(errors)) if errors else float("nan"),
+            "marker_position_error_max_mm": float(np.max(errors)) if errors else float("nan"),
+            "registration_fre_rms_mm": fit.fre_rms_mm,
+            "registration_fre_max_mm": float(fit.fre_per_fiducial_mm.max()),
+            "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets, fle_rms_mm=max(self.touch_noise_mm, 1e-9)))),
+            "tracking_rate_hz": readings / moving_s if moving_s else float("nan"),
+            "tracking_latency_p50_ms": percentile_ms(pipeline.tracking_latency_s, 50),
+            "tracking_latency_p99_ms": percentile_ms(pipeline.tracking_latency_s, 99),
+            "marker_latency_p50_ms": percentile_ms(pipeline.marker_latency_s, 50),
+            "marker_latency_p99_ms": percentile_ms(pipeline.marker_latency_s, 99),
+            "scan_duration_s": scan_s,
+            "session_duration_s": time.monotonic() - started,
+            "recorded_tracking_samples": float(recorder.counts["tracking"]),
+        }
+        rows = ["target_x_mm\ttarget_y_mm\ttarget_z_mm\ttrue\tpredicted"]
+        rows += [
+            f"{t[0]:.2f}\t{t[1]:.2f}\t{t[2]:.2f}\t{a}\t{b}" for t, a, b in zip(targets, truths, labels, strict=False)
+        ]
+        ctx.log_text("\n".join(rows) + "\n", "scan_results.tsv")
+        markers = pipeline.placed
+        ctx.log_json(
+            [
+                {"label": m.label, "confidence_percent": m.confidence_percent, "position_mm": m.position_mm}
+                for m in markers
+            ],
+            "markers.json",
+        )
+        if self.ar is not None:
+            metrics.update(self._ar(ctx, phantom, markers, pipeline.markers, rng))
+        for path in sorted(recorder.folder.glob("*")):
+            if path.is_file():
+                ctx.log_artifact(path, "session")
+        return metrics
+
+    # --------------------------------------------------------------------------------------------- AR
+    def _ar(
+        self, ctx: RunContext, phantom: Any, markers: list, publisher: Any, rng: np.random.Generator
+    ) -> dict[str, float]:
+        from sensorbot.devices.emulator import EmulatorProcess
+        from sensorbot.devices.polaris import PolarisTracker
+        from sensorbot.guidance.ar_overlay import Camera, look_at, overlay_figure, project, render_frame
+        from sensorbot.guidance.fiducial_registration import fit_fiducials, pivot_calibration
+
+        ar = dict(self.ar or {})
+        try:
+            camera = Camera.from_node(ar["camera"])
+            s_t_tracker = _pose(ar.get("tracker_in_image"), "task.ar.tracker_in_image")
+            marker_t_camera = _pose(ar.get("camera_in_marker"), "task.ar.camera_in_marker")
+            tip = np.asarray(ar.get("tip_in_marker_mm", [0.0, 0.0, -120.0]), dtype=float)
+            eye, look = ar["eye_mm"], ar.get("look_at_mm", phantom.fiducials_mm.mean(axis=0).tolist())
+        except KeyError as exc:
+            raise ConfigError(f"task.ar: missing {exc.args[0]!r}") from None
+        tracker_t_s = np.linalg.inv(s_t_tracker)
+
+        def place(tool, pose: np.ndarray) -> None:
+            values = " ".join(f"{v:.6f}" for v in [*pose[:3, 3], *_quaternion(pose[:3, :3])])
+            tool.command("SIMPOSE", f"01 {values}")
+
+        def read(tool) -> np.ndarray:
+            return tool.read_frame().tools[1].matrix()
+
+        with EmulatorProcess("polaris", params={"tools": [{"handle": 1}]}) as emu:
+            polaris = PolarisTracker(url=emu.url)
+            polaris.connect()
+            try:
+                # Pivot calibration: rotate the camera about its tip resting in a divot.
+                pivot = (tracker_t_s @ np.append(phantom.fiducials_mm[0], 1.0))[:3]
+                poses = []
+                for rotvec in rng.normal(0, 0.35, (int(ar.get("pivot_poses", 12)), 3)):
+                    pose = np.eye(4)
+                    pose[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+                    pose[:3, 3] = pivot - pose[:3, :3] @ tip
+                    place(polaris, pose)
+                    poses.append(read(polaris))
+                calibration = pivot_calibration(np.array(poses))
+                # Register the tracker to the image: touch each fiducial with the camera's tip.
+                tips = []
+                for fiducial in phantom.fiducials_mm:
+                    pose = np.eye(4)
+                    pose[:3, :3] = Rotation.from_rotvec(rng.normal(0, 0.3, 3)).as_matrix()
+                    at = (tracker_t_s @ np.append(fiducial, 1.0))[:3] + rng.normal(
+                        0, self.touch_noise_mm / np.sqrt(3), 3
+                    )
+                    pose[:3, 3] = at - pose[:3, :3] @ tip
+                    place(polaris, pose)
+                    measured = read(polaris)
+                    tips.append(measured[:3, :3] @ calibration.tip_offset_mm + measured[:3, 3])
+                registration = fit_fiducials(np.array(tips), phantom.fiducials_mm)
+                # View the phantom: the true camera pose gives the frame, the tracked one the overlay.
+                s_t_camera_true = look_at(eye, look)
+                place(polaris, tracker_t_s @ s_t_camera_true @ np.linalg.inv(marker_t_camera))
+                s_t_camera = registration.matrix @ read(polaris) @ marker_t_camera
+            finally:
+                polaris.close()
+        model_points = [solid.surface_points(600, rng) for solid in phantom.solids]
+        palette = {label: np.array(publisher.color(label)[:3]) / 255 for label in phantom.materials}
+        frame = render_frame(
+            model_points, [0.35 + 0.4 * palette[s.material] for s in phantom.solids], s_t_camera_true, camera
+        )
+        positions = np.array([m.position_mm for m in markers]).reshape(-1, 3)
+        colors = [(*palette.get(m.label, np.ones(3)), 1.0) for m in markers]
+        figure = overlay_figure(
+            frame, model_points, positions, colors, [m.label for m in markers], s_t_camera, camera,
+            title=f"AR overlay: {len(markers)} markers",
+        )  # fmt: skip
+        ctx.log_figure(figure, "ar_overlay.png")
+        import matplotlib.pyplot as plt
+
+        plt.close(figure)
+        check = np.vstack([*model_points, positions])
+        true_uv, front = project(check, s_t_camera_true, camera)
+        est_uv, _ = project(check, s_t_camera, camera)
+        return {
+            "ar_pivot_rms_mm": calibration.rms_mm,
+            "ar_tip_offset_error_mm": float(np.linalg.norm(calibration.tip_offset_mm - tip)),
+            "ar_registration_fre_rms_mm": registration.fre_rms_mm,
+            "ar_reprojection_error_mean_px": float(np.nanmean(np.linalg.norm(true_uv - est_uv, axis=1)[front])),
+        }

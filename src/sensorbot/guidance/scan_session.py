@@ -1,0 +1,184 @@
+"""Scan sessions: the tracking → acquisition → classification → marker pipeline, recorded and replayable.
+
+Seed §4.4.5–4.4.6: each scan's spectrum is classified and a coloured marker placed at the probe tip
+in the visualisation. :class:`ScanPipeline` does that for live devices and for a recording alike, so
+a replay goes through the very same code. :class:`SessionRecorder` writes every event as one JSON
+line, flushed as it happens, to append-only files (``tracking.jsonl``, ``spectra.jsonl``,
+``classifications.jsonl``, ``markers.jsonl``) beside a ``session.json`` header (registration, probe
+offset, spectral axis, robot model). A crash loses at most the event being written.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher, pack_transform
+from sensorbot.guidance.tracking import ProbeTracker
+
+log = logging.getLogger(__name__)
+
+STREAMS = ("tracking", "spectra", "classifications", "markers")
+
+
+class SessionRecorder:
+    """Append-only, line-flushed JSON records of one session in ``folder``."""
+
+    def __init__(self, folder: Path | str) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._files: dict[str, TextIO] = {s: (self.folder / f"{s}.jsonl").open("a", encoding="utf-8") for s in STREAMS}
+        self.counts = dict.fromkeys(STREAMS, 0)
+
+    def header(self, data: dict[str, Any]) -> None:
+        """Write (or rewrite, e.g. after registration) the session header."""
+        path = self.folder / "session.json"
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(data, indent=2, default=_plain))
+        tmp.replace(path)
+
+    def write(self, stream: str, record: dict[str, Any]) -> None:
+        file = self._files[stream]
+        file.write(json.dumps(record, default=_plain) + "\n")
+        file.flush()
+        self.counts[stream] += 1
+
+    def close(self) -> None:
+        for file in self._files.values():
+            file.close()
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot record {type(value).__name__}")
+
+
+def read_stream(folder: Path | str, stream: str) -> Iterator[dict[str, Any]]:
+    """Records of one stream; a last line cut short by a crash is skipped (and logged)."""
+    path = Path(folder) / f"{stream}.jsonl"
+    if not path.exists():
+        return
+    with path.open(encoding="utf-8") as file:
+        for number, line in enumerate(file, 1):
+            try:
+                yield json.loads(line)
+            except json.JSONDecodeError:
+                log.warning("%s line %d is incomplete (crash while writing?); skipped", path, number)
+
+
+def read_header(folder: Path | str) -> dict[str, Any]:
+    return json.loads((Path(folder) / "session.json").read_text())
+
+
+class SpectrumClassifier:
+    """Class and confidence (%) of raw spectra on their axis, from a SpectralModel or an MLflow pyfunc model.
+
+    Spectra whose dark-corrected peak is below ``min_signal_counts`` are "no sample" (empty label):
+    nothing in front of the probe, so no marker.
+    """
+
+    def __init__(self, model: Any, min_signal_counts: float = 200.0) -> None:
+        self.model = model
+        self.min_signal_counts = min_signal_counts
+
+    def __call__(self, wavenumbers: np.ndarray, counts: np.ndarray) -> tuple[str, float]:
+        if float(np.max(counts)) < self.min_signal_counts:
+            return "", float("nan")
+        if hasattr(self.model, "predict") and hasattr(self.model, "wavenumbers"):
+            prediction = self.model.predict(wavenumbers, counts[None])
+            return str(prediction.predicted[0]), float(prediction.confidence_percent[0])
+        from sensorbot.spectra.model_bundle import arrays_to_wide
+
+        frame = self.model.predict(arrays_to_wide(wavenumbers, counts[None]))
+        return str(frame["predicted"].iloc[0]), float(frame["confidence_percent"].iloc[0])
+
+
+@dataclass(frozen=True)
+class Marker:
+    """A classification marker: class, confidence (%), tip position in image coordinates (mm)."""
+
+    seq: int
+    label: str
+    confidence_percent: float
+    position_mm: np.ndarray
+
+
+class ScanPipeline:
+    """Tracking updates and acquisitions in; TRANSFORMs, classifications and POINT markers out (recorded)."""
+
+    def __init__(
+        self,
+        tracker: ProbeTracker,
+        classify: SpectrumClassifier,
+        recorder: SessionRecorder | None = None,
+        server: IgtlServer | None = None,
+        markers: MarkerPublisher | None = None,
+        device_name: str = "ProbeTipToImage",
+    ) -> None:
+        self.tracker = tracker
+        self.classify = classify
+        self.recorder = recorder
+        self.server = server
+        self.markers = markers or MarkerPublisher(server)
+        self.device_name = device_name
+        self.tracking_latency_s: list[float] = []
+        self.marker_latency_s: list[float] = []
+        self.placed: list[Marker] = []
+        self._seq = 0
+
+    def on_joints(self, joints: np.ndarray, device_time_s: float, host_time_s: float | None = None) -> np.ndarray:
+        """One joint reading: record it, compute ``S_T_RP``, stream it; returns the 4×4 pose."""
+        received = time.monotonic() if host_time_s is None else host_time_s
+        pose = self.tracker.update(joints, device_time_s).matrix
+        if self.recorder is not None:
+            self.recorder.write(
+                "tracking", {"host_time_s": received, "device_time_s": device_time_s, "joints": np.asarray(joints)}
+            )
+        if self.server is not None:
+            self.server.send(pack_transform(self.device_name, pose))
+            self.tracking_latency_s.append(time.monotonic() - received)
+        return pose
+
+    def on_spectrum(
+        self,
+        wavenumbers: np.ndarray,
+        counts: np.ndarray,
+        joints: np.ndarray,
+        extra: dict[str, Any] | None = None,
+        received_s: float | None = None,
+        seq: int | None = None,
+    ) -> Marker | None:
+        """One dark-corrected acquisition taken at ``joints``: classify, place and stream a marker."""
+        received = time.monotonic() if received_s is None else received_s
+        seq = self._seq if seq is None else seq
+        self._seq = seq + 1
+        if self.recorder is not None:
+            record = {"seq": seq, "host_time_s": received, "joints": np.asarray(joints), "counts": counts}
+            self.recorder.write("spectra", {**record, **(extra or {})})
+        label, confidence = self.classify(wavenumbers, counts)
+        if self.recorder is not None:
+            self.recorder.write("classifications", {"seq": seq, "label": label, "confidence_percent": confidence})
+        if not label:
+            return None
+        tip = self.tracker.tips(np.asarray(joints))[0]
+        marker = Marker(seq, label, confidence, tip)
+        self.markers.add(label, tip, name=f"{label}-{seq}")
+        self.marker_latency_s.append(time.monotonic() - received)
+        if self.recorder is not None:
+            self.recorder.write("markers", {"seq": seq, "label": label, "position_mm": tip, **(extra or {})})
+        self.placed.append(marker)
+        return marker
+
+
+def percentile_ms(values: Sequence[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values) * 1e3, q)) if len(values) else float("nan")
