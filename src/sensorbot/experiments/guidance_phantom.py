@@ -243,6 +243,10 @@ class GuidancePhantom(Experiment):
             touched.append(model_probe.positions(q_now[None])[0])
         fit = fit_fiducials(np.array(touched), phantom.fiducials_mm)
         tracker.s_t_b = fit.matrix
+        # --- scan ------------------------------------------------------------------------------------
+        spectrometer.laser(True)
+        spectrometer.dark()
+        wavenumbers = spectrometer.wavenumbers()
         recorder.header(
             {
                 "s_t_b": fit.matrix,
@@ -253,12 +257,9 @@ class GuidancePhantom(Experiment):
                 "fre_per_fiducial_mm": fit.fre_per_fiducial_mm,
                 "model": "model.skops" if hasattr(classify.model, "save") else self.model_uri,
                 "min_signal_counts": self.min_signal_counts,
+                "wavenumbers_cm1": wavenumbers,
             }
         )
-        # --- scan ------------------------------------------------------------------------------------
-        spectrometer.laser(True)
-        spectrometer.dark()
-        wavenumbers = spectrometer.wavenumbers()
         s_t_b_inverse = np.linalg.inv(fit.matrix)
         unreachable = rejected_motion = 0
         truths, errors, labels = [], [], []
