@@ -55,6 +55,17 @@ def check_batch(X: np.ndarray, wavenumbers: np.ndarray, what: str) -> tuple[np.n
     return np.ascontiguousarray(X), check_axis(wavenumbers, X.shape[1], what)
 
 
+def flat_rows(X: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
+    """Rows whose range is zero or at rounding level (``ptp ≤ rtol · max|y|``): constant spectra.
+
+    Earlier steps leave rounding noise on a constant spectrum (a wavelet round trip does), which a
+    plain ``ptp == 0`` would take for signal and blow up to a full 0..1 spectrum.
+    """
+    if X.shape[1] == 0:
+        return np.ones(X.shape[0], dtype=bool)
+    return np.ptp(X, axis=1) <= rtol * np.abs(X).max(axis=1)
+
+
 class PreprocessStep(BaseEstimator):
     """Base class of preprocessing steps.
 

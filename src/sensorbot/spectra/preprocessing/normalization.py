@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
-from sensorbot.spectra.preprocessing.base import PreprocessStep
+from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
 
 
 def _divide(X: np.ndarray, divisor: np.ndarray, failures: dict[int, str], what: str) -> np.ndarray:
@@ -45,7 +45,8 @@ class NormalizeMinmax(PreprocessStep):
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:
         shifted = X - X.min(axis=1, keepdims=True)
-        return _divide(shifted, shifted.max(axis=1), failures, "constant spectrum: max - min is 0"), wavenumbers
+        divisor = np.where(flat_rows(X), 0.0, shifted.max(axis=1))
+        return _divide(shifted, divisor, failures, "constant spectrum: max - min is 0"), wavenumbers
 
 
 @PREPROCESS.register("normalize_vector")
@@ -94,7 +95,7 @@ class StandardNormalVariate(PreprocessStep):
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:
         centred = X - X.mean(axis=1, keepdims=True)
-        std = X.std(axis=1, ddof=self.ddof)
+        std = np.where(flat_rows(X), 0.0, X.std(axis=1, ddof=self.ddof))
         return _divide(centred, std, failures, "constant spectrum: its standard deviation is 0"), wavenumbers
 
 

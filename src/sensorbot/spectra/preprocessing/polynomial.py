@@ -38,7 +38,7 @@ import numpy as np
 
 from sensorbot.registry import PREPROCESS
 from sensorbot.spectra.preprocessing._polyfit import basis, count_rows, run_chunked
-from sensorbot.spectra.preprocessing.base import PreprocessStep
+from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
 
 FS_THRESHOLDS = (0.2, 0.75, 8.5, 55.0, 240.0)
 FS_ORDERS = (1, 2, 3, 4, 5, 6)
@@ -65,9 +65,10 @@ def minmax_fits(
 
     ``fits`` ``(n, p)``: the last fit of each spectrum; ``iterations`` ``(n,)``: fits done. See the
     module docs for the iteration and stopping rule. ``weighted``: points where the previous fit lay
-    above the spectrum count ``1 + r`` times in the next fit; ``r`` starts at ``WEIGHT_START`` · p,
-    never falls below the stage floors of ``WEIGHT_STAGES``, and doubles (up to ``WEIGHT_CAP`` · p)
-    whenever that set of points is the same as in the iteration before.
+    above the spectrum count ``1 + r`` times in the next fit; ``r`` doubles (up to ``WEIGHT_CAP`` · p)
+    whenever that set of points is the same as in the iteration before and otherwise falls back to
+    the current stage value: ``WEIGHT_START`` · p, raised by ``WEIGHT_STAGES`` after 50/100/150
+    iterations.
     """
     n, p = Y.shape
     B = basis(wavenumbers, order)
@@ -104,8 +105,7 @@ def minmax_fits(
                 new_above = f > y
                 same = (new_above == above).all(axis=1)
                 floor = np.round(max([WEIGHT_START] + [r for s, r in WEIGHT_STAGES if it + 1 >= s]) * p)
-                repeats = np.where(same, np.minimum(2 * repeats, np.round(WEIGHT_CAP * p)), repeats)
-                repeats = np.maximum(repeats, floor)
+                repeats = np.where(same, np.minimum(2 * repeats, np.round(WEIGHT_CAP * p)), floor)
                 above = new_above
             if it + 1 >= stable_iterations:
                 done = (history[active] == counts[:, None]).all(axis=1)
@@ -169,7 +169,7 @@ def adaptive_minmax(
     chosen = np.zeros(n, dtype=np.int64)
     failures: dict[int, str] = {}
     span = np.ptp(Y, axis=1) if p else np.zeros(n)
-    ok = span > 0
+    ok = ~flat_rows(Y)
     for i in np.flatnonzero(~ok):
         failures[int(i)] = "constant spectrum: the fluorescence-to-signal ratio is 0/0"
     idx = np.flatnonzero(ok)
@@ -283,8 +283,9 @@ class AdaptiveMinmax(_BackgroundStep):
 def _scale_rows(X: np.ndarray, failures: dict[int, str]) -> np.ndarray:
     lo = X.min(axis=1, keepdims=True)
     span = X.max(axis=1, keepdims=True) - lo
-    for i in np.flatnonzero((span[:, 0] <= 0) & np.isfinite(span[:, 0])):
+    for i in np.flatnonzero(flat_rows(X) & np.isfinite(span[:, 0])):
         failures.setdefault(int(i), "nothing left after background subtraction (constant result)")
+    span = np.where(span > 0, span, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         return (X - lo) / span
 

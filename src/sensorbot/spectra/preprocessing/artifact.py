@@ -1,0 +1,124 @@
+"""Artifact removal (seed §3.5.3): subtract the best-fitting non-negative multiple of a measured artifact.
+
+Some optical paths add their own Raman signal to every spectrum (a sapphire ball lens, a fibre);
+the user measures it alone (e.g. on aluminium, whose own response is negligible) and the step fits
+``y ≈ s·a + V c`` — ``a`` the artifact spectrum, ``s ≥ 0`` its scale, ``V c`` an optional polynomial of
+``poly_order`` (absorbing the fluorescence under both) — by least squares, and subtracts ``s·a`` only.
+
+With a single non-negative unknown this constrained least-squares problem has a closed form, solved
+for the whole batch at once: project ``a`` and every ``y`` off the polynomial space, ``s =
+max(0, ⟨a', y'⟩ / ⟨a', a'⟩)`` (the objective is a convex quadratic in ``s`` once ``c`` is eliminated,
+so clipping the unconstrained optimum at 0 is the NNLS solution; tested against ``scipy.optimize.nnls``).
+
+The artifact comes from a two-column text file (wavenumber cm⁻¹, intensity) or inline lists. An
+artifact on another axis than the spectra is refused, unless ``resample: true`` asks for explicit
+linear interpolation onto the spectra's axis (it must cover that axis: no extrapolation).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sensorbot.registry import PREPROCESS
+from sensorbot.spectra.preprocessing._polyfit import basis
+from sensorbot.spectra.preprocessing.base import PreprocessStep, check_axis
+
+
+def load_artifact(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """``(wavenumbers, intensities)`` from a two-column text file, sorted ascending."""
+    table = np.loadtxt(path, ndmin=2)
+    if table.shape[1] < 2:
+        raise ValueError(f"artifact file {path}: expected two columns (wavenumber, intensity)")
+    order = np.argsort(table[:, 0])
+    return table[order, 0], table[order, 1]
+
+
+@PREPROCESS.register("artifact_removal")
+class ArtifactRemoval(PreprocessStep):
+    """Subtract the best non-negative multiple of a measured artifact spectrum (see module docs).
+
+    After ``transform``, ``scale_`` holds the fitted scale ``s`` of every spectrum.
+    """
+
+    per_spectrum = ("scale_",)
+
+    def __init__(
+        self,
+        path: str | None = None,
+        artifact_wavenumbers: list[float] | None = None,
+        artifact_intensities: list[float] | None = None,
+        poly_order: int | None = 2,
+        resample: bool = False,
+    ) -> None:
+        self.path = path
+        self.artifact_wavenumbers = artifact_wavenumbers
+        self.artifact_intensities = artifact_intensities
+        self.poly_order = poly_order
+        self.resample = resample
+        if (path is None) == (artifact_wavenumbers is None):
+            raise ValueError(
+                "give the artifact either as 'path' (a two-column file) or as 'artifact_wavenumbers' + "
+                "'artifact_intensities'"
+            )
+        if artifact_wavenumbers is not None and (
+            artifact_intensities is None or len(artifact_intensities) != len(artifact_wavenumbers)
+        ):
+            raise ValueError("'artifact_wavenumbers' and 'artifact_intensities' must have the same length")
+        if poly_order is not None and poly_order < 0:
+            raise ValueError(f"poly_order must be >= 0 or null (no polynomial), got {poly_order}")
+
+    def min_points(self) -> int:
+        return (self.poly_order or 0) + 3
+
+    def artifact_spectrum(self) -> tuple[np.ndarray, np.ndarray]:
+        """The artifact as given: ``(wavenumbers, intensities)``, ascending."""
+        if self.path is not None:
+            if not Path(self.path).is_file():
+                raise ValueError(f"artifact file {self.path!r} does not exist")
+            w, a = load_artifact(self.path)
+        else:
+            w = np.asarray(self.artifact_wavenumbers, dtype=np.float64)
+            a = np.asarray(self.artifact_intensities, dtype=np.float64)
+            order = np.argsort(w)
+            w, a = w[order], a[order]
+        check_axis(w, a.size, "artifact spectrum")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("the artifact spectrum contains NaN or inf")
+        return w, a
+
+    def artifact_on(self, wavenumbers: np.ndarray) -> np.ndarray:
+        """The artifact on the spectra's axis: the same axis, or explicitly resampled (``resample``)."""
+        w, a = self.artifact_spectrum()
+        if w.shape == wavenumbers.shape and np.allclose(w, wavenumbers, rtol=0, atol=1e-6):
+            return a
+        if not self.resample:
+            raise ValueError(
+                f"the artifact spectrum is on another axis ({w.size} points, {w[0]:g}..{w[-1]:g} cm^-1) than "
+                f"the spectra ({wavenumbers.size} points, {wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1); "
+                "bin both to one axis or set resample: true to interpolate the artifact linearly"
+            )
+        if wavenumbers[0] < w[0] - 1e-9 or wavenumbers[-1] > w[-1] + 1e-9:
+            raise ValueError(
+                f"the artifact spectrum ({w[0]:g}..{w[-1]:g} cm^-1) does not cover the spectra's axis "
+                f"({wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1); refusing to extrapolate"
+            )
+        return np.interp(wavenumbers, w, a)
+
+    def _transform(
+        self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        a = self.artifact_on(wavenumbers)
+        if self.poly_order is None:
+            a_res, X_res = a, X
+        else:
+            B = basis(wavenumbers, self.poly_order)
+            a_res = a - B.fit(a[None])[0]
+            X_res = X - B.fit(X)
+        energy = float(a_res @ a_res)
+        if energy <= 1e-300:
+            raise ValueError("the artifact spectrum is (within the polynomial) flat: nothing to fit; lower poly_order")
+        scale = np.maximum(X_res @ a_res / energy, 0.0)
+        self.scale_ = scale
+        return X - scale[:, None] * a[None, :], wavenumbers

@@ -1,0 +1,78 @@
+"""Axis steps: ``crop`` to a wavenumber range and ``bin`` onto a common axis, so a pipeline is complete in YAML.
+
+``bin`` calls :func:`sensorbot.spectra.binning.resample` (bin averaging or linear interpolation onto
+``start, start+step, ..., stop`` cm⁻¹; never extrapolates: an axis that does not cover the range is
+refused, or with ``coverage: crop`` the range shrinks to what the spectra cover).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from sensorbot.registry import PREPROCESS
+from sensorbot.spectra.binning import resample
+from sensorbot.spectra.preprocessing.base import PreprocessStep
+
+
+@PREPROCESS.register("crop")
+class Crop(PreprocessStep):
+    """Keep the points with ``start ≤ wavenumber ≤ stop`` (cm⁻¹)."""
+
+    def __init__(self, start: float, stop: float) -> None:
+        self.start = start
+        self.stop = stop
+        if not stop > start:
+            raise ValueError(f"stop ({stop} cm^-1) must be greater than start ({start} cm^-1)")
+
+    def _transform(
+        self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        keep = (wavenumbers >= self.start) & (wavenumbers <= self.stop)
+        if np.count_nonzero(keep) < 2:
+            raise ValueError(
+                f"crop: [{self.start:g}, {self.stop:g}] cm^-1 keeps {np.count_nonzero(keep)} points of the axis "
+                f"{wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1"
+            )
+        return np.ascontiguousarray(X[:, keep]), wavenumbers[keep].copy()
+
+
+@PREPROCESS.register("bin")
+class Bin(PreprocessStep):
+    """Resample onto ``start..stop`` cm⁻¹ with spacing ``step`` cm⁻¹ (``mode``: bin averaging or interpolation)."""
+
+    def __init__(
+        self,
+        start: float,
+        stop: float,
+        step: float,
+        mode: Literal["bin", "interpolate"] = "bin",
+        coverage: Literal["refuse", "crop"] = "refuse",
+    ) -> None:
+        self.start = start
+        self.stop = stop
+        self.step = step
+        self.mode = mode
+        self.coverage = coverage
+        if step <= 0 or not stop > start:
+            raise ValueError(f"need start < stop and step > 0 (cm^-1), got {start}, {stop}, {step}")
+
+    def _transform(
+        self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if X.shape[0] == 0:
+            axis, _, _ = resample(wavenumbers, np.zeros((1, wavenumbers.size)), **self._args())
+            return np.empty((0, axis.size)), axis
+        axis, out, report = resample(wavenumbers, X, **self._args())
+        self.report_ = report
+        return out, axis
+
+    def _args(self) -> dict[str, object]:
+        return {
+            "start": self.start,
+            "stop": self.stop,
+            "step": self.step,
+            "mode": self.mode,
+            "coverage": self.coverage,
+        }
