@@ -89,6 +89,15 @@ class BandTable:
         hits = self.lookup([position], tolerance_cm)
         return list(dict.fromkeys(hits["component"].tolist()))
 
+    def annotate(self, peaks: pd.DataFrame, tolerance_cm: float = 8.0, column: str = "centre_cm") -> pd.DataFrame:
+        """``peaks`` with ``components`` (names near each peak, nearest first, ``; ``-joined; empty if none)."""
+        hits = self.lookup(peaks[column].to_numpy(float), tolerance_cm) if len(peaks) else None
+        names = []
+        for position in peaks[column].to_numpy(float) if len(peaks) else []:
+            found = hits[hits["query_cm"] == position]["component"].tolist()
+            names.append("; ".join(dict.fromkeys(found)))
+        return peaks.assign(components=names)
+
 
 def read_band_rows(path: Path) -> tuple[pd.DataFrame, list[str]]:
     """The valid rows of one band CSV and ``file:line: reason`` for each malformed one."""
@@ -157,17 +166,23 @@ class BandLookup:
 
     ``path``: the band CSV (None = the shipped ``raman_bands.csv``), absolute or relative to the repository
     root (else the working directory); ``extra_paths``: more CSVs appended to it (a lab's own bands);
-    ``tolerance_cm``: the largest |peak − band| (cm⁻¹) that counts as a match.
+    ``tolerance_cm``: the largest |peak − band| (cm⁻¹) that counts as a match; ``categories``: keep only
+    bands of these categories (e.g. ``[protein, lipid, nucleic_acid]`` for tissue; None = all).
     """
 
     def __init__(
-        self, path: str | None = None, extra_paths: list[str] | None = None, tolerance_cm: float = 8.0
+        self,
+        path: str | None = None,
+        extra_paths: list[str] | None = None,
+        tolerance_cm: float = 8.0,
+        categories: list[str] | None = None,
     ) -> None:
         if tolerance_cm < 0:
             raise ValueError(f"band_lookup: tolerance_cm must be ≥ 0 cm^-1, got {tolerance_cm}")
         self.path = path
         self.extra_paths = extra_paths
         self.tolerance_cm = tolerance_cm
+        self.categories = categories
         self._paths()  # a missing file is a config error now, not at the first lookup
 
     def _paths(self) -> list[Path]:
@@ -175,6 +190,10 @@ class BandLookup:
         return [main, *(resolve_path(p, "extra_paths") for p in self.extra_paths or [])]
 
     def table(self) -> BandTable:
+        """The band table (read once, then cached); a :class:`ConfigError` if it has no valid row."""
+        cached = getattr(self, "_table", None)
+        if cached is not None:
+            return cached
         paths = self._paths()
         table = BandTable.read(paths)
         if len(table) == 0:
@@ -182,6 +201,16 @@ class BandLookup:
                 f"band_lookup: no valid band rows in {', '.join(map(str, paths))}; problems: "
                 f"{'; '.join(table.problems[:5]) or 'none'}"
             )
+        if self.categories is not None:
+            known = set(table.bands["category"])
+            unknown = sorted(set(self.categories) - known)
+            if unknown:
+                raise ConfigError(
+                    f"band_lookup.categories: {unknown} are not categories of the band table; it has "
+                    f"{', '.join(sorted(known))}"
+                )
+            table.bands = table.bands[table.bands["category"].isin(self.categories)].reset_index(drop=True)
+        self._table = table
         return table
 
     def lookup(self, positions: Iterable[float], table: BandTable | None = None) -> pd.DataFrame:

@@ -23,7 +23,9 @@ import pandas as pd
 from sklearn.cross_decomposition import PLSRegression
 
 from sensorbot.registry import ANALYSIS, ConfigError
+from sensorbot.spectra.bands import BandLookup
 from sensorbot.spectra.model import SpectralSet
+from sensorbot.spectra.peaks import PeakCharacterization, PeakResult
 
 log = logging.getLogger(__name__)
 
@@ -216,3 +218,27 @@ def peaks_in_regions(result: RegionResult, peaks: pd.DataFrame, tolerance_cm: fl
         return peaks.assign(region=pd.Series(dtype=int))
     region = result.region_of(peaks["centre_cm"].to_numpy(float), tolerance_cm)
     return peaks.assign(region=region)[region >= 0].reset_index(drop=True)
+
+
+def significant_peaks(
+    result: RegionResult,
+    analysis: PeakCharacterization,
+    bands: BandLookup | None = None,
+    tolerance_cm: float = 0.0,
+) -> tuple[pd.DataFrame, PeakResult]:
+    """The most significant peaks (seed §3.5.4.3): peaks of either group mean inside a discriminating region.
+
+    ``analysis`` characterizes both group means; peaks whose centre lies in a region (widened by
+    ``tolerance_cm``) are kept with their ``region`` number and, given ``bands``, the ``components`` that
+    have a band there. Returns that table and the full characterization of the two means (for plots).
+    """
+    characterized = PeakResult(
+        [
+            analysis.characterize(result.wavenumbers, mean, name)
+            for name, mean in zip(result.groups, result.means, strict=True)
+        ]
+    )
+    table = peaks_in_regions(result, characterized.table(), tolerance_cm)
+    if bands is not None:
+        table = bands.table().annotate(table, bands.tolerance_cm)
+    return table, characterized

@@ -1,0 +1,24 @@
+# @package _global_
+# Peak characterization (seed §3.5.4.2, Fig. 3.6) of every group mean, with the band table's assignments.
+#   sensorbot experiment=raman_peaks dataset=ramanchada2 preprocess=default 'dataset.materials=[polystyrene]'
+#   sensorbot experiment=raman_peaks peaks.method=both      (Nelder-Mead and least squares side by side)
+defaults:
+  - /dataset: rampp
+  - /preprocess: none
+  - /analysis@peaks: peak_characterization
+  - /analysis@bands: band_lookup
+  - /plot: interpretation
+  - _self_
+
+task:
+  name: raman_peaks
+  select: {}
+  exclude: {}
+  label_key: null
+  relabel: {}
+  resample: null
+  colors: null
+  max_figures: 12     # fitted-peak figures, one per characterized spectrum, at most this many
+
+plot:
+  discriminating_regions: null   # needs two groups: see raman_discriminate

@@ -1,0 +1,153 @@
+"""What plots draw from, how groups get their colours, and how figures are saved (seed §3.5.5).
+
+- :class:`GroupColors`: one colour per group name, fixed for the whole run (built once from every label
+  of the dataset), so a group looks the same in every figure.
+- :class:`PlotInputs`: the spectra to draw plus results that only some plots need (an evaluation, peak
+  characterization, discriminating regions, the band table). Costly results are *providers*, computed on
+  the first request and cached, so a run pays only for the figures it asks for. A plot asking for
+  something the run cannot provide raises :class:`PlotSkipped` with the reason, which the experiment
+  records instead of failing.
+- :class:`Plot`: the base class of registered ``plot`` components: ``render(inputs) -> Figure``.
+- :func:`save_figure`: PNG into the run directory and MLflow (``ctx.log_figure``), SVG beside it.
+"""
+
+from __future__ import annotations
+
+import logging
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.colors import to_hex
+from matplotlib.figure import Figure
+
+from sensorbot.spectra.model import SpectralSet
+
+log = logging.getLogger(__name__)
+
+WAVENUMBER_LABEL = "Raman shift (cm$^{-1}$)"
+INTENSITY_LABEL = "Intensity (a.u.)"
+
+
+class PlotSkipped(Exception):
+    """A plot cannot be drawn from this run's inputs (e.g. no evaluation); the message says why."""
+
+
+def _palette() -> list[str]:
+    """Distinct colours: tab10, then the dark and mid shades of tab20b/tab20c (20+ groups before repeating)."""
+    colours = [to_hex(c) for c in colormaps["tab10"].colors]
+    for name in ("tab20b", "tab20c"):
+        cmap = colormaps[name].colors
+        colours += [to_hex(cmap[i]) for i in range(0, 20, 4)] + [to_hex(cmap[i]) for i in range(2, 20, 4)]
+    return colours
+
+
+class GroupColors:
+    """Stable group → colour mapping: groups in sorted order get the palette's colours in turn.
+
+    ``overrides`` (group → any matplotlib colour) pin chosen groups; names first met later (e.g. a
+    predicted class absent from the data) get the next free colour, and keep it.
+    """
+
+    def __init__(self, groups: Iterable[str], overrides: Mapping[str, str] | None = None) -> None:
+        self._palette = _palette()
+        self._colors: dict[str, str] = {}
+        for name, colour in (overrides or {}).items():
+            self._colors[str(name)] = to_hex(colour)
+        for name in sorted({str(g) for g in groups}):
+            self[name]
+
+    def __getitem__(self, group: str) -> str:
+        group = str(group)
+        if group not in self._colors:
+            used = set(self._colors.values())
+            free = [c for c in self._palette if c not in used]
+            self._colors[group] = free[0] if free else to_hex(colormaps["turbo"]((len(self._colors) * 0.61803) % 1.0))
+        return self._colors[group]
+
+    def as_dict(self) -> dict[str, str]:
+        return dict(self._colors)
+
+
+@dataclass
+class PlotInputs:
+    """The data of a run's figures.
+
+    ``spectra``: what the plots show (preprocessed), labels = groups; ``colors``: the run's group colours;
+    ``raw``: the same spectra before preprocessing (same rows; possibly another axis) or None;
+    ``providers``: name → zero-argument callable computing an optional result on first use. Names used by
+    the built-in plots: ``evaluation`` (``(truth, predicted)`` label arrays), ``peaks``
+    (:class:`~sensorbot.spectra.peaks.PeakResult` of the group means), ``peak_analysis`` (the
+    :class:`~sensorbot.spectra.peaks.PeakCharacterization` component), ``regions``
+    (:class:`~sensorbot.spectra.discriminate.RegionResult`), ``significant_peaks`` (the table of
+    :func:`~sensorbot.spectra.discriminate.significant_peaks`), ``bands`` (a
+    :class:`~sensorbot.spectra.bands.BandLookup`), ``background`` (callable ``rows -> (axis, input, background)``).
+    A provider may raise :class:`PlotSkipped` to say why it cannot deliver.
+    """
+
+    spectra: SpectralSet
+    colors: GroupColors
+    raw: SpectralSet | None = None
+    providers: dict[str, Callable[[], Any]] = field(default_factory=dict)
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def need(self, name: str, plot: str) -> Any:
+        """The result ``name`` (computed once), or :class:`PlotSkipped` naming what ``plot`` lacks."""
+        if name not in self._cache:
+            if name not in self.providers:
+                raise PlotSkipped(f"plot {plot!r} needs {name!r}, which this experiment does not provide")
+            self._cache[name] = self.providers[name]()
+        return self._cache[name]
+
+    def groups(self, wanted: Iterable[str] | None, plot: str) -> list[str]:
+        """The groups to draw: ``wanted`` (checked against the data) or every group, sorted."""
+        present = self.spectra.classes
+        if wanted is None:
+            return present
+        wanted = [str(g) for g in wanted]
+        missing = [g for g in wanted if g not in present]
+        if missing:
+            raise PlotSkipped(f"plot {plot!r}: groups {missing} are not in the data (groups: {', '.join(present)})")
+        return wanted
+
+
+class Plot(ABC):
+    """Base class of registered ``plot`` components; ``title`` (None = a default title) is every plot's."""
+
+    title: str | None = None
+
+    @abstractmethod
+    def render(self, inputs: PlotInputs) -> Figure:
+        """Draw the figure from ``inputs``; raise :class:`PlotSkipped` when the inputs lack something."""
+
+    @property
+    def plot_name(self) -> str:
+        return getattr(type(self), "registered_name", type(self).__name__)
+
+    def heading(self, default: str) -> str:
+        return self.title if self.title is not None else default
+
+
+def new_figure(rows: int = 1, cols: int = 1, width: float = 9.0, height: float = 5.0, **kwargs: Any) -> tuple:
+    """A figure (Agg canvas, no pyplot) and its axes array (squeezed like ``plt.subplots``)."""
+    figure = Figure(figsize=(width, height), layout="constrained")
+    axes = figure.subplots(rows, cols, squeeze=True, **kwargs)
+    return figure, axes
+
+
+def finite_rows(data: SpectralSet) -> np.ndarray:
+    """Mask of spectra without NaN/inf (failed preprocessing rows are NaN; they are left out of statistics)."""
+    return np.isfinite(data.intensities).all(axis=1)
+
+
+def save_figure(ctx: Any, figure: Figure, stem: str) -> list[Path]:
+    """Log ``figure`` as ``figures/<stem>.png`` (run directory and MLflow) and ``figures/<stem>.svg``."""
+    png = ctx.log_figure(figure, f"{stem}.png")
+    svg = ctx.artifact_path(f"figures/{stem}.svg")
+    figure.savefig(svg, bbox_inches="tight")
+    ctx.log_artifact(svg, "figures")
+    return [png, svg]
