@@ -124,3 +124,25 @@ def test_folder_import_keeps_each_files_axis(library, tmp_path):
     assert report.n_imported == 2
     (b,) = library.query({"group": "b"})
     np.testing.assert_array_equal(b.wavenumbers, [150, 250])
+
+
+def test_queries_compile_with_bound_parameters_for_postgresql(library):
+    from sqlalchemy import select
+    from sqlalchemy.dialects import postgresql
+
+    from sensorbot.spectra.library import spectra
+
+    evil = "colon'; DROP TABLE spectra; --"
+    stmt = select(spectra.c.id).where(library._condition("organ", evil), library._condition("laser", {">=": 785}))
+    compiled = stmt.compile(dialect=postgresql.dialect())
+    assert evil not in str(compiled) and "785" not in str(compiled)
+    assert evil in compiled.params.values() and 785.0 in compiled.params.values()
+
+
+def test_long_metadata_text_is_kept_whole_in_the_spectrum(library):
+    data = make_set(2)
+    data.metadata["comment"] = ["x" * 5000, "short"]
+    library.import_set(data)
+    (long_one,) = library.query({"name": "s0"})
+    assert long_one.metadata["comment"] == "x" * 5000
+    assert library.query_ids({"comment": "short"}) == [2]

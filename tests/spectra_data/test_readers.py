@@ -169,3 +169,29 @@ def test_files_dataset_different_axes_need_resample(tmp_path):
     (tmp_path / "b.txt").write_text("150\t1\n250\t2\n")
     with pytest.raises(ValueError, match="different wavenumber axes.*resample"):
         build(DATASET, {"name": "files", "paths": [str(tmp_path)]}).load()
+
+
+def test_several_folders_and_single_files(tmp_path):
+    for folder, value in (("a", 1), ("b", 2)):
+        (tmp_path / folder / "sub").mkdir(parents=True)
+        (tmp_path / folder / "sub" / "x.txt").write_text(f"100\t{value}\n200\t{value}\n")
+    (tmp_path / "single.txt").write_text("100\t7\n200\t7\n")
+    node = {"name": "files", "paths": [str(tmp_path / "a"), str(tmp_path / "b"), str(tmp_path / "single.txt")]}
+    data = build(DATASET, node).load()
+    assert data.labels.tolist() == ["sub", "sub", tmp_path.name]
+    assert data.intensities[:, 0].tolist() == [1.0, 2.0, 7.0]
+
+
+def test_spectral_set_numpy_and_pandas_round_trips():
+    from sensorbot.spectra.model import SpectralSet
+
+    data = build(DATASET, {"name": "rampp"}).load().subset(np.arange(0, 129, 16))
+    w, X, y = data.to_numpy()
+    again = SpectralSet.from_numpy(w, X, y, data.metadata)
+    np.testing.assert_array_equal(again.intensities, data.intensities)
+    frame = data.to_pandas()
+    assert frame.shape == (len(data), 1 + len(data.metadata.columns) + data.n_points)
+    back = SpectralSet.from_pandas(frame)
+    np.testing.assert_array_equal(back.wavenumbers, data.wavenumbers)
+    assert back.labels.tolist() == data.labels.tolist()
+    pd.testing.assert_frame_equal(back.metadata, data.metadata, check_column_type=False)

@@ -53,6 +53,9 @@ DEFAULT_URL = "runs/library.db"
 COLUMN_KEYS = ("label", "source", "name")
 OPERATORS = {"==", "!=", "<", "<=", ">", ">=", "in", "not in", "like"}
 CHUNK = 500
+# Text values are indexed; B-tree entries have size limits (PostgreSQL ~2.7 kB), so the queryable copy of
+# a long value is cut here. The full value stays in the spectrum's JSON metadata.
+MAX_INDEXED_TEXT = 1000
 
 metadata_obj = MetaData()
 
@@ -150,6 +153,8 @@ def content_hash(wavenumbers: np.ndarray, intensities: np.ndarray, axis_digest: 
 
 def _plain(value: Any) -> Any:
     """JSON-safe metadata value (numpy scalars to Python, NaN to None)."""
+    if type(value) is str or type(value) is int:  # the common case, checked first for bulk imports
+        return value
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -235,10 +240,11 @@ class SpectralLibrary:
             key = id(s.wavenumbers)
             if key not in axis_digests:
                 axis_digests[key] = (s.wavenumbers, axis_hash(s.wavenumbers))
-            prepared.append((s, meta, content_hash(s.wavenumbers, s.intensities, axis_digests[key][1])))
+            digest = axis_digests[key][1]
+            prepared.append((s, meta, content_hash(s.wavenumbers, s.intensities, digest), digest))
         report = ImportReport(n_input=len(prepared))
         with self.engine.begin() as conn:
-            hashes = [h for _, _, h in prepared]
+            hashes = [h for _, _, h, _ in prepared]
             existing = set()
             for k in range(0, len(hashes), CHUNK):
                 chunk = hashes[k : k + CHUNK]
@@ -247,7 +253,7 @@ class SpectralLibrary:
                 )
             seen: set[str] = set()
             keep = []
-            for i, (_, _, h) in enumerate(prepared):
+            for i, (_, _, h, _) in enumerate(prepared):
                 if h in existing or h in seen:
                     report.duplicates.append(i)
                 else:
@@ -257,10 +263,10 @@ class SpectralLibrary:
                 raise LibraryError(
                     f"{len(report.duplicates)} duplicate spectra (inputs {report.duplicates[:10]}); nothing imported"
                 )
-            axis_ids = self._axis_ids(conn, [prepared[i][0].wavenumbers for i in keep])
+            axis_ids = self._axis_ids(conn, [prepared[i][0].wavenumbers for i in keep], [prepared[i][3] for i in keep])
             rows = []
             for i, axis_id in zip(keep, axis_ids, strict=True):
-                s, meta, h = prepared[i]
+                s, meta, h, _ = prepared[i]
                 rows.append(
                     (
                         h,
@@ -294,7 +300,8 @@ class SpectralLibrary:
                     cache_key = (type(v), v)
                     if cache_key not in numbers:
                         numbers[cache_key] = _numeric(v)
-                    meta_rows.append((sid, key, None if v is None else str(v), numbers[cache_key]))
+                    text = None if v is None else str(v)[:MAX_INDEXED_TEXT]
+                    meta_rows.append((sid, key, text, numbers[cache_key]))
             self._insert_metadata(conn, meta_rows)
             report.imported = keep
         log.info("library %s: imported %d, %d duplicates", self.url, report.n_imported, len(report.duplicates))
@@ -303,9 +310,8 @@ class SpectralLibrary:
     def _insert_metadata(self, conn: Any, rows: list[tuple[Any, ...]]) -> None:
         _bulk_insert(conn, spectrum_metadata, METADATA_COLUMNS, rows)
 
-    def _axis_ids(self, conn: Any, axis_list: list[np.ndarray]) -> list[int]:
-        """The id of every axis (inserting new ones); identical axes share one row."""
-        keys = [hashlib.sha256(np.ascontiguousarray(w, dtype="<f8").tobytes()).hexdigest() for w in axis_list]
+    def _axis_ids(self, conn: Any, axis_list: list[np.ndarray], keys: list[str]) -> list[int]:
+        """The id of every axis (``keys``: their digests), inserting new ones; identical axes share one row."""
         unique = dict(zip(keys, axis_list, strict=True))
         ids = {}
         names = list(unique)
