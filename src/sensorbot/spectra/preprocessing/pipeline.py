@@ -150,6 +150,22 @@ class Pipeline(BaseEstimator):
             self.n_features_in_ = X.shape[1]
         return result, axis
 
+    def trace(
+        self, X: np.ndarray, wavenumbers: np.ndarray
+    ) -> list[tuple[PreprocessStep | None, np.ndarray, np.ndarray]]:
+        """Run the (fitted) steps on a few spectra, keeping every intermediate result.
+
+        Returns ``[(step, X_in, axis_in), ...]`` plus a final ``(None, X_out, axis_out)``; after the call
+        each step still holds its per-spectrum state for the traced rows (e.g. ``background_``), for plots.
+        """
+        current, axis = check_batch(X, wavenumbers, "preprocess pipeline")
+        stages: list[tuple[PreprocessStep | None, np.ndarray, np.ndarray]] = []
+        for step in self.steps_:
+            stages.append((step, current, axis))
+            current, axis = step.transform(current, axis)
+        stages.append((None, current, axis))
+        return stages
+
     def describe(self) -> str:
         """One line per step: index, registered name and parameters."""
         return "\n".join(f"{i}: {s.step_name}({s._describe_params()})" for i, s in enumerate(self.steps_))

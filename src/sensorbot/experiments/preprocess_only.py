@@ -1,0 +1,105 @@
+"""``preprocess_only``: load a dataset, run a preprocessing pipeline, log the processed spectra (seed §3.5.3).
+
+Writes ``processed/spectra.csv`` (wide table: metadata, label, one column per wavenumber in cm⁻¹),
+``processed/failures.json`` (spectra that failed, by index, with the step and reason), and
+``figures/preprocess_sample.png``: for a sample of spectra, the raw spectrum, the input of every
+background step with its fitted background, and the final result. Per-spectrum FS ratios and orders
+of an adaptive-minmax step go to ``processed/background_fit.tsv``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any
+
+import numpy as np
+
+from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.registry import EXPERIMENT
+from sensorbot.spectra.model import SpectralSet
+from sensorbot.spectra.preprocessing import Pipeline
+
+log = logging.getLogger(__name__)
+
+
+@EXPERIMENT.register("preprocess_only")
+class PreprocessOnly(Experiment):
+    """Preprocess the ``dataset`` with the ``preprocess`` pipeline; ``n_plot`` spectra go into the figure."""
+
+    def __init__(self, n_plot: int = 4) -> None:
+        self.n_plot = n_plot
+        if n_plot < 0:
+            raise ValueError(f"n_plot must be >= 0, got {n_plot}")
+
+    def run(self, ctx: RunContext) -> dict[str, float]:
+        data: SpectralSet = ctx.build("dataset").load()
+        pipeline = Pipeline.from_context(ctx)
+        log.info("preprocessing %d spectra x %d points:\n%s", len(data), data.n_points, pipeline.describe())
+        start = time.perf_counter()
+        X, axis = pipeline.fit_transform(data.intensities, data.wavenumbers)
+        seconds = time.perf_counter() - start
+        processed = SpectralSet(axis, X, data.labels, data.metadata)
+        path = ctx.artifact_path("processed/spectra.csv")
+        processed.to_pandas().to_csv(path, index=False)
+        ctx.log_artifact(path, "processed")
+        ctx.log_json({str(k): v for k, v in pipeline.failures_.items()}, "processed/failures.json")
+        self._log_background_fits(ctx, pipeline, data)
+        sample = self._sample(data, pipeline.failures_)
+        if sample.size:
+            import matplotlib.pyplot as plt
+
+            figure = self._figure(pipeline, data, sample)
+            ctx.log_figure(figure, "preprocess_sample.png")
+            plt.close(figure)
+        return {
+            "n_spectra": float(len(data)),
+            "n_failed": float(len(pipeline.failures_)),
+            "n_points_in": float(data.n_points),
+            "n_points_out": float(axis.size),
+            "preprocess_seconds": seconds,
+            "spectra_per_second": len(data) / seconds if seconds > 0 else float("inf"),
+        }
+
+    def _sample(self, data: SpectralSet, failures: dict[int, str]) -> np.ndarray:
+        ok = np.array([i for i in range(len(data)) if i not in failures], dtype=np.int64)
+        if ok.size <= self.n_plot:
+            return ok
+        return ok[np.linspace(0, ok.size - 1, self.n_plot).round().astype(np.int64)]
+
+    def _log_background_fits(self, ctx: RunContext, pipeline: Pipeline, data: SpectralSet) -> None:
+        for i, step in enumerate(pipeline.steps_):
+            fs = getattr(step, "fs_ratio_", None)
+            order = getattr(step, "order_", None)
+            if fs is None or order is None or len(fs) != len(data):
+                continue
+            lines = ["index\tlabel\tfs_ratio\torder"]
+            lines += [f"{j}\t{data.labels[j]}\t{fs[j]:.6g}\t{order[j]}" for j in range(len(data))]
+            ctx.log_text("\n".join(lines) + "\n", f"processed/background_fit_step{i}.tsv")
+
+    def _figure(self, pipeline: Pipeline, data: SpectralSet, sample: np.ndarray) -> Any:
+        """A matplotlib figure: per sampled spectrum, raw + backgrounds (left), the result (right)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        stages = pipeline.trace(data.intensities[sample], data.wavenumbers)
+        fig, axes = plt.subplots(sample.size, 2, figsize=(12, 2.6 * sample.size), squeeze=False)
+        for row, index in enumerate(sample):
+            left, right = axes[row]
+            left.plot(data.wavenumbers, data.intensities[index], lw=0.7, color="0.3", label="raw")
+            for step, X_in, axis_in in stages[:-1]:
+                background = getattr(step, "background_", None)
+                if background is not None and background.shape == X_in.shape:
+                    left.plot(axis_in, X_in[row], lw=0.6, alpha=0.7, label=f"input of {step.step_name}")
+                    left.plot(axis_in, background[row], lw=1.2, label=f"{step.step_name} background")
+            left.set_title(f"{index}: {data.labels[index]}", fontsize=9)
+            left.legend(fontsize=7)
+            _, X_out, axis_out = stages[-1]
+            right.plot(axis_out, X_out[row], lw=0.8)
+            right.set_title("processed", fontsize=9)
+        for ax in axes[-1]:
+            ax.set_xlabel("wavenumber (cm$^{-1}$)")
+        fig.tight_layout()
+        return fig
