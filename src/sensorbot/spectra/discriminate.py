@@ -164,14 +164,19 @@ class DiscriminatingRegions:
         counts = (int(np.sum(y == 0)), int(np.sum(y == 1)))
         if min(counts) == 0:
             raise ConfigError(f"discriminate: after dropping non-finite spectra a group is empty (counts {counts})")
-        limit = min(X.shape[0] - 1, X.shape[1])
-        k = min(self.n_components, limit)
-        if k < self.n_components:
-            notes.append(f"n_components lowered from {self.n_components} to {k} ({X.shape[0]} spectra)")
-        if k < 1:
-            raise ConfigError(f"discriminate: need at least 2 spectra for PLS, got {X.shape[0]}")
-        pls = PLSRegression(n_components=k, scale=self.scale).fit(X, y)
-        coefficients = np.asarray(pls.coef_, dtype=float).reshape(-1)
+        # More latent variables than the centred data's rank make PLS divide by zero (NaN coefficients).
+        # The tolerance is relative to the spectra themselves: identical spectra leave only rounding noise.
+        singular = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
+        rank = int(np.sum(singular > 1e-9 * max(float(np.linalg.norm(X)), np.finfo(float).tiny)))
+        k = min(self.n_components, rank)
+        if 0 < k < self.n_components:
+            notes.append(f"n_components lowered from {self.n_components} to {k} (rank of the centred spectra)")
+        if k == 0:
+            notes.append("the spectra are all identical: nothing discriminates the groups")
+            coefficients = np.zeros(X.shape[1])
+        else:
+            pls = PLSRegression(n_components=k, scale=self.scale).fit(X, y)
+            coefficients = np.asarray(pls.coef_, dtype=float).reshape(-1)
         largest = float(np.max(np.abs(coefficients)))
         threshold = self.threshold * largest if self.threshold_mode == "relative" else self.threshold
         if largest == 0:

@@ -126,7 +126,8 @@ class DiscriminatingRegionsPlot(Plot):
                 ax.axvspan(row.start_cm - 0.5, row.end_cm + 0.5, color="gold", alpha=0.35, lw=0)
         for name, mean, n in zip(result.groups, result.means, result.counts, strict=True):
             top.plot(x, mean, color=inputs.colors[name], lw=1.1, label=f"{name} mean (n={n})")
-        for row in _one_label_per_peak(table, result)[: self.max_labels]:
+        marked = _one_label_per_peak(table, result)
+        for row in marked[: self.max_labels]:
             top.plot(row["centre_cm"], row["tip"], "*", color="black", ms=9)
             name = _short(row.get("components", "") or "")
             label = f"{row['centre_cm']:.0f}" + (f"\n{name}" if name else "")
@@ -154,7 +155,7 @@ class DiscriminatingRegionsPlot(Plot):
         a, b = result.groups
         top.set_title(
             self.heading(
-                f"Discriminating regions, {a} (0) vs {b} (1): {len(result.regions)} regions, {len(table)} peaks"
+                f"Discriminating regions, {a} (0) vs {b} (1): {len(result.regions)} regions, {len(marked)} peaks"
             )
         )
         return figure
