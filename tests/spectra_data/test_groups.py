@@ -130,3 +130,9 @@ def test_all_pairs_of_ops_are_consistent(spectra_dir):
     for x, y in itertools.permutations([a, b]):
         u, i, d = union(x, y).commit(), intersection(x, y).commit(), difference(x, y).commit()
         assert len(u) == len(i) + len(d) + len(difference(y, x).commit())
+
+
+def test_missing_group_file_is_reported_at_load(tmp_path):
+    dataset = build(DATASET, {"name": "group_file", "path": str(tmp_path / "none.yaml")})
+    with pytest.raises(GroupFileError, match=r"dataset.path: group file .*none\.yaml.* does not exist"):
+        dataset.load()

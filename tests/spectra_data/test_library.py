@@ -146,3 +146,10 @@ def test_long_metadata_text_is_kept_whole_in_the_spectrum(library):
     (long_one,) = library.query({"name": "s0"})
     assert long_one.metadata["comment"] == "x" * 5000
     assert library.query_ids({"comment": "short"}) == [2]
+
+
+def test_query_of_a_missing_library_is_an_error_not_a_new_file(tmp_path):
+    dataset = build(DATASET, {"name": "library_query", "url": str(tmp_path / "none.db")})
+    with pytest.raises(LibraryError, match="no spectral library"):
+        dataset.load()
+    assert not (tmp_path / "none.db").exists()

@@ -269,10 +269,11 @@ class GroupFileDataset:
         reader: str | dict[str, Any] = "auto",
         resample: dict[str, Any] | None = None,
     ) -> None:
-        from sensorbot.spectra.readers.base import resolve_path
         from sensorbot.spectra.readers.files import check_resample
 
-        resolve_path(path)
+        # The file is usually written by an earlier run (groups_setops), so it is looked for in load().
+        if not str(path).strip():
+            raise ValueError("parameter 'path': give the group file")
         check_resample({"start": 0, "stop": 1, **resample} if resample else None)
         self.path = path
         self.groups = groups
@@ -282,7 +283,12 @@ class GroupFileDataset:
     def load(self) -> SpectralSet:
         from sensorbot.spectra.readers.base import resolve_path, spectra_to_set
 
-        file = resolve_path(self.path)
+        file = resolve_path(self.path, must_exist=False)
+        if not file.is_file():
+            raise GroupFileError(
+                f"dataset.path: group file {self.path!r} does not exist (looked at {file}); write one with "
+                f"'sensorbot experiment=groups_setops task.save_to={self.path}'"
+            )
         groups = load_groups(file)
         if self.groups is not None:
             unknown = sorted(set(self.groups) - {g.name for g in groups})

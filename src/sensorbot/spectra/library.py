@@ -483,7 +483,12 @@ class LibraryQueryDataset:
         self.limit = limit
 
     def load(self) -> SpectralSet:
-        library = SpectralLibrary(self.url)
+        url = resolve_url(self.url)
+        if url.startswith("sqlite:///") and not Path(url.removeprefix("sqlite:///")).is_file():
+            raise LibraryError(
+                f"dataset.url: no spectral library at {url}; fill one with 'sensorbot experiment=library_import'"
+            )
+        library = SpectralLibrary(url)
         found = library.query(self.where, self.limit)
         if not found:
             raise LibraryError(f"library {library.url}: no spectrum matches {self.where}")
