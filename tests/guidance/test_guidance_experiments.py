@@ -1,5 +1,7 @@
 """End to end: the emulated phantom scan through the app, then its replay."""
 
+import json
+
 import pytest
 
 TARGETS = (
@@ -30,3 +32,29 @@ def test_phantom_scan_markers_accurate_and_replay_identical(sensorbot_app):
     assert r["replay_label_mismatches"] == 0
     assert r["replay_marker_max_difference_mm"] == 0.0
     assert r["replayed_tracking_samples"] == m["recorded_tracking_samples"]
+
+
+@pytest.mark.slow
+def test_hand_held_session_survives_arm_faults_and_replays(sensorbot_app):
+    # The disconnect falls in the first second, while the scripted operator still rests (the first
+    # pedal press is at 1.5 s): a press during an outage would be lost, as with a real arm.
+    faults = (
+        "task.arm_faults=[{kind: corrupt_byte, every: 37}, {kind: truncate, at: [300]},"
+        " {kind: disconnect, at: [20], down_s: 0.6}]"
+    )
+    session = sensorbot_app("experiment=guidance_session", "task.igtl_port=0", faults)
+    assert session.returncode == 0, session.output[-3000:]
+    m = session.metrics
+    assert m["n_triggers"] == 11 and m["n_markers"] == 4  # 7 fiducials, then one scan per object
+    assert m["marker_accuracy"] >= 0.95 and m["marker_position_error_max_mm"] < 1.0
+    assert m["arm_dropped_packets"] > 0 and m["arm_reconnects"] == 1 and m["tracking_lost_events"] >= 1
+    # Every accepted sample recorded once, in device-time order.
+    lines = (session.output_dir / "session" / "tracking.jsonl").read_text().splitlines()
+    times = [json.loads(line)["device_time_s"] for line in lines]
+    assert len(times) == m["recorded_tracking_samples"]
+    assert all(later > earlier for earlier, later in zip(times[:-1], times[1:], strict=True))
+
+    replay = sensorbot_app("experiment=guidance_replay", f"task.session={session.output_dir / 'session'}")
+    assert replay.returncode == 0, replay.output[-3000:]
+    assert replay.metrics["replay_label_mismatches"] == 0
+    assert replay.metrics["replay_marker_max_difference_mm"] == 0.0

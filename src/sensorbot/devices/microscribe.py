@@ -134,8 +134,8 @@ class MicroScribeEmulator(EmulatedDevice):
     """An arm that follows ``waypoints`` (``t_s``, ``joints_rad`` (5), optional ``buttons``) in time.
 
     Joints are linearly interpolated between waypoints; buttons hold the value of the last waypoint
-    passed. ``loop`` repeats the trajectory. Time counts from the emulator's start. Streams at
-    ``stream_rate_hz``.
+    passed. ``loop`` repeats the trajectory. Time (the trajectory's and the packets' timer) counts from
+    the first sign-on, when the arm is "switched on" by its host. Streams at ``stream_rate_hz``.
     """
 
     def __init__(
@@ -158,6 +158,7 @@ class MicroScribeEmulator(EmulatedDevice):
         self.stream_rate_hz = stream_rate_hz
         self.info = {"product": product, "model": model, "serial": serial, "version": version, "comment": comment}
         self.start = time.monotonic()
+        self.started = False
         self.signed_on = False
         self.streaming = False
         self.next_packet = 0.0
@@ -189,6 +190,8 @@ class MicroScribeEmulator(EmulatedDevice):
             del self._ascii[: -len(SIGN_ON)]
             if bytes(self._ascii) == SIGN_ON:
                 self._ascii.clear()
+                if not self.started:
+                    self.start, self.started = now, True
                 self.signed_on, self.streaming = True, False
                 replies.append(SIGN_ON)
         return replies
@@ -207,10 +210,16 @@ class MicroScribeEmulator(EmulatedDevice):
         return []
 
     def poll(self, now: float) -> list[bytes]:
-        if not self.streaming or now < self.next_packet:
-            return []
-        self.next_packet = max(self.next_packet + 1.0 / self.stream_rate_hz, now)
-        return [self.packet(now)]
+        # Packets are sampled on the arm's own clock; a late poll sends the few it owes (a real arm's
+        # UART would have sent them), a long stall drops the backlog.
+        out: list[bytes] = []
+        period = 1.0 / self.stream_rate_hz
+        while self.streaming and now >= self.next_packet and len(out) < 5:
+            out.append(self.packet(self.next_packet))
+            self.next_packet += period
+        if self.streaming and now - self.next_packet > 5 * period:
+            self.next_packet = now
+        return out
 
     def poll_interval_s(self) -> float | None:
         return 1.0 / self.stream_rate_hz if self.streaming else None

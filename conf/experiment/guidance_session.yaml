@@ -1,0 +1,40 @@
+# @package _global_
+# A hand-held scan session (seed §4.4.1-4.4.6): the emulated MicroScribe arm follows a scripted operator
+# who touches the phantom's fiducials (registration) and then the scan targets, pressing the pedal.
+#   sensorbot experiment=guidance_session
+#   sensorbot experiment=guidance_session task.trigger=scripted
+#   sensorbot experiment=guidance_session 'task.arm_faults=[{kind: corrupt_byte, every: 50}]'
+defaults:
+  - /robot: microscribe_g2x               # the arm model used for tracking (Table 5.9)
+  - /robot@world_robot: microscribe_g2x   # the arm the emulator plays (the truth)
+  - /phantom: skull_plastics
+  - /dataset: rampp
+  - /feature: pca
+  - /classifier: lda
+  - _self_
+
+preprocess:
+  steps:
+    - name: normalize_minmax
+
+task:
+  name: guidance_session
+  model_uri: null               # an MLflow model from raman_train; null = train here on `train`
+  train: {water: [FW, ref]}
+  serve: {water: [SW]}          # spectra the emulated spectrometer serves
+  axis_cm1: [210.0, 3190.0, 4.0]
+  image_in_base: {xyz: [350.0, 0.0, -100.0], euler_zyz: [0.0, 0.0, 0.0]}  # phantom in the arm's base, mm/rad
+  ee_t_rp: null                 # probe offset (4x4, mm); null = seed Eq. 4.3
+  targets_mm: null              # scan targets (image coords, mm); null = each object's centre
+  trigger: pedal                # pedal | scripted (API-call triggers at the scripted rest times)
+  move_s: 0.4                   # scripted time between rests, s
+  rest_s: 0.5                   # scripted rest on each point, s
+  acquisition_s: 0.15           # the probe must stay still this long from the trigger, s
+  still_tolerance_mm: 0.5
+  stale_after_s: 0.5            # no arm sample for this long: probe reported lost (STATUS)
+  stream_rate_hz: 200.0         # emulated arm packet rate
+  integration_time_us: 50000
+  material_tolerance_mm: 0.5
+  min_signal_counts: 200.0
+  igtl_port: 18944
+  arm_faults: []                # fault injection on the arm's link

@@ -1,0 +1,321 @@
+"""``guidance_session``: a hand-held scan session with the emulated MicroScribe arm and VERAX (seed §4.4.1–4.4.6).
+
+The seed's operator moved the Raman probe on a MicroScribe by hand, registered the arm to the skull's
+CT by touching seven fiducials, then scanned objects; each scan was classified and marked in Slicer.
+Here the operator is scripted: the experiment plans a trajectory (inverse kinematics of the *true*
+arm, ``world_robot``) that rests on each fiducial and then on each scan target, pressing the pedal
+while resting (``trigger: pedal``) — or the session is triggered by API call at the scripted rest
+times (``trigger: scripted``). The emulated arm plays that trajectory in its own process; the session
+only sees the arm's packets, like with a real arm:
+
+* every streamed joint sample → forward kinematics of the arm *model* (``robot``) with the probe
+  offset (Eq. 4.3) → ``S_T_RP`` (Eq. 4.4) → OpenIGTLink TRANSFORM, recorded; a gap of more than
+  ``stale_after_s`` between samples (the driver reconnecting) is reported to Slicer as STATUS
+  "probe lost" once tracking resumes (the reader blocks meanwhile: a reader thread would report it live);
+* the first pedal presses touch the fiducials → fiducial registration (closed form, FRE per fiducial);
+* each later trigger: wait ``acquisition_s`` while checking the probe stays within
+  ``still_tolerance_mm``, acquire, classify, place a marker at the tip; a moving probe is rejected.
+
+``arm_faults`` injects faults into the arm's link (see :mod:`sensorbot.devices.emulator`); the
+recording then shows every accepted sample once, in order. Replay with ``experiment=guidance_replay``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from typing import Any, Literal
+
+import numpy as np
+
+from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.guidance_phantom import _pose
+from sensorbot.guidance.scan_session import percentile_ms
+from sensorbot.registry import EXPERIMENT, ConfigError
+
+log = logging.getLogger(__name__)
+
+
+@EXPERIMENT.register("guidance_session")
+class GuidanceSession(Experiment):
+    """Scripted hand-held session; see the module docstring."""
+
+    def __init__(
+        self,
+        model_uri: str | None = None,
+        train: dict[str, Any] | None = None,
+        serve: dict[str, Any] | None = None,
+        axis_cm1: list[float] | None = None,
+        image_in_base: dict[str, Any] | None = None,
+        ee_t_rp: list[list[float]] | None = None,
+        targets_mm: list[list[float]] | None = None,
+        trigger: Literal["pedal", "scripted"] = "pedal",
+        move_s: float = 0.4,
+        rest_s: float = 0.5,
+        acquisition_s: float = 0.15,
+        still_tolerance_mm: float = 0.5,
+        stale_after_s: float = 0.5,
+        stream_rate_hz: float = 200.0,
+        integration_time_us: int = 50_000,
+        material_tolerance_mm: float = 0.5,
+        min_signal_counts: float = 200.0,
+        igtl_port: int = 0,
+        arm_faults: list[dict[str, Any]] | None = None,
+    ) -> None:
+        if trigger not in ("pedal", "scripted"):
+            raise ValueError(f"trigger must be 'pedal' or 'scripted', got {trigger!r}")
+        if acquisition_s >= rest_s:
+            raise ValueError(f"acquisition_s ({acquisition_s}) must be shorter than rest_s ({rest_s})")
+        self.model_uri = model_uri
+        self.train = train or {"water": ["FW", "ref"]}
+        self.serve = serve or {"water": ["SW"]}
+        self.axis_cm1 = axis_cm1 or [210.0, 3190.0, 4.0]
+        self.image_in_base = image_in_base
+        self.ee_t_rp = ee_t_rp
+        self.targets_mm = targets_mm
+        self.trigger = trigger
+        self.move_s = move_s
+        self.rest_s = rest_s
+        self.acquisition_s = acquisition_s
+        self.still_tolerance_mm = still_tolerance_mm
+        self.stale_after_s = stale_after_s
+        self.stream_rate_hz = stream_rate_hz
+        self.integration_time_us = integration_time_us
+        self.material_tolerance_mm = material_tolerance_mm
+        self.min_signal_counts = min_signal_counts
+        self.igtl_port = igtl_port
+        self.arm_faults = arm_faults or []
+
+    def _script(self, world_probe: Any, points_base: np.ndarray, rng: np.random.Generator) -> tuple[list, np.ndarray]:
+        """Arm waypoints resting on each point (pedal pressed mid-rest) and the rest-centre times."""
+        from sensorbot.kinematics.ik import ik_position
+
+        q = np.zeros(world_probe.n_dof) + [0.0, 0.8, -0.8, 0.0, 0.5]
+        waypoints: list[dict[str, Any]] = [{"t_s": 0.0, "joints_rad": q.tolist()}]
+        t, press_times = 1.0, []
+        for point in points_base:
+            starts = np.vstack([q, world_probe.random_configurations(rng, 8)])
+            result = ik_position(world_probe, np.repeat(point[None], len(starts), 0), starts, tol_mm=1e-6)
+            if not result.converged.any():
+                raise ConfigError(f"point {point.tolist()} (base frame, mm) is out of the arm's reach")
+            good = np.flatnonzero(result.converged)
+            q = result.q[good[np.argmin(np.abs(result.q[good] - q).sum(axis=1))]]
+            t += self.move_s
+            press = t + 0.1
+            waypoints += [
+                {"t_s": t, "joints_rad": q.tolist()},
+                {"t_s": press, "joints_rad": q.tolist(), "buttons": 1},
+                {"t_s": press + 0.05, "joints_rad": q.tolist()},
+                {"t_s": t + self.rest_s, "joints_rad": q.tolist()},
+            ]
+            press_times.append(press)
+            t += self.rest_s
+        waypoints.append({"t_s": t + 1.0, "joints_rad": q.tolist()})
+        return waypoints, np.array(press_times)
+
+    def run(self, ctx: RunContext) -> dict[str, float]:
+        from sensorbot.devices.emulator import EmulatorProcess
+        from sensorbot.devices.microscribe import MicroScribeArm
+        from sensorbot.devices.verax import VeraxSpectrometer, write_library
+        from sensorbot.experiments.guidance_phantom import GuidancePhantom
+        from sensorbot.guidance.openigtlink import IgtlServer
+        from sensorbot.guidance.phantom import Phantom
+        from sensorbot.guidance.scan_session import ScanPipeline, SessionRecorder, SpectrumClassifier
+        from sensorbot.guidance.tracking import EE_T_RP_SEED, ProbeTracker
+
+        phantom = Phantom.from_node(ctx.node("phantom"))
+        targets = np.asarray(
+            self.targets_mm if self.targets_mm is not None else [s.center_mm for s in phantom.solids], dtype=float
+        )
+        model_robot = ctx.build("robot_model", "robot").robot
+        world_robot = ctx.build("robot_model", "world_robot").robot
+        ee_t_rp = EE_T_RP_SEED if self.ee_t_rp is None else np.asarray(self.ee_t_rp, dtype=float)
+        world_probe = dataclasses.replace(world_robot, tool=world_robot.tool @ ee_t_rp)
+        model_probe = dataclasses.replace(model_robot, tool=model_robot.tool @ ee_t_rp)
+        b_t_s = _pose(self.image_in_base, "task.image_in_base")
+        s_t_b_true = np.linalg.inv(b_t_s)
+        rng = ctx.rng(21)
+        touches = np.vstack([phantom.fiducials_mm, targets])
+        waypoints, press_times = self._script(world_probe, touches @ b_t_s[:3, :3].T + b_t_s[:3, 3], rng)
+        n_fiducials = len(phantom.fiducials_mm)
+
+        data = ctx.build("dataset").load()
+        served = data.subset(data.where(**self.serve))
+        library = write_library(
+            ctx.artifact_path("session/served_library.npz"), served.wavenumbers, served.intensities, served.labels
+        )
+        trainer = GuidancePhantom(model_uri=self.model_uri, train=self.train, axis_cm1=self.axis_cm1)
+        classify = SpectrumClassifier(trainer._model(ctx, data), self.min_signal_counts)
+        recorder = SessionRecorder(ctx.artifact_path("session/.keep").parent)
+        if hasattr(classify.model, "save"):
+            classify.model.save(ctx.artifact_path("session/model.skops"))
+
+        arm_params = {"waypoints": waypoints, "stream_rate_hz": self.stream_rate_hz}
+        with (
+            EmulatorProcess("verax", params={"library_npz": str(library), "seed": ctx.seed}) as verax_emu,
+            EmulatorProcess("microscribe", params=arm_params, faults=self.arm_faults, seed=ctx.seed) as arm_emu,
+            IgtlServer(port=self.igtl_port) as server,
+        ):
+            arm = MicroScribeArm(url=arm_emu.url, timeout_s=0.2)
+            spectrometer = VeraxSpectrometer(url=verax_emu.url, integration_time_us=self.integration_time_us)
+            arm.connect()
+            spectrometer.connect()
+            try:
+                tracker = ProbeTracker(model_probe, ee_t_rp=np.eye(4), stale_after_s=self.stale_after_s)
+                pipeline = ScanPipeline(tracker, classify, recorder, server)
+                return self._session(
+                    ctx, arm, spectrometer, pipeline, recorder, phantom, waypoints, press_times, n_fiducials,
+                    world_probe, model_probe, s_t_b_true, targets,
+                )  # fmt: skip
+            finally:
+                arm.close()
+                spectrometer.close()
+                recorder.close()
+
+    def _session(
+        self, ctx, arm, spectrometer, pipeline, recorder, phantom, waypoints, press_times, n_fiducials,
+        world_probe, model_probe, s_t_b_true, targets,
+    ) -> dict[str, float]:  # fmt: skip
+        from sensorbot.guidance.fiducial_registration import fit_fiducials
+        from sensorbot.guidance.openigtlink import STATUS_NOT_READY, STATUS_OK, pack_status
+
+        spectrometer.laser(True)
+        spectrometer.dark()
+        wavenumbers = spectrometer.wavenumbers()
+        script_t = np.array([w["t_s"] for w in waypoints])
+        script_q = np.array([w["joints_rad"] for w in waypoints])
+        end_time = script_t[-1]
+        arm.start_stream()
+        touched_base: list[np.ndarray] = []
+        fit = None
+        pending_scripted = list(press_times)
+        triggers = rejected = 0
+        truths, labels, errors = [], [], []
+        last_buttons, last_host, stale_events = 0, None, 0
+        device_times: list[float] = []
+        started = time.monotonic()
+        while True:
+            try:
+                sample = arm.read_stream_sample()
+            except Exception as exc:  # noqa: BLE001 - a lost arm is reported to Slicer, then re-raised
+                pipeline.server.send(pack_status("ProbeTipToImage", STATUS_NOT_READY, f"arm lost: {exc}"))
+                raise
+            t = sample.device_time_s
+            if device_times and t <= device_times[-1]:
+                continue  # a sample from before a reconnect: already recorded
+            device_times.append(t)
+            # The read blocks while the driver reconnects, so a lost arm shows as a gap between samples:
+            # Slicer is told the probe was lost (STATUS) and that tracking is back.
+            if last_host is not None and sample.host_time_s - last_host > self.stale_after_s:
+                stale_events += 1
+                gap = sample.host_time_s - last_host
+                pipeline.server.send(pack_status("ProbeTipToImage", STATUS_NOT_READY, f"probe lost for {gap:.2f} s"))
+                pipeline.server.send(pack_status("ProbeTipToImage", STATUS_OK, "tracking"))
+            last_host = sample.host_time_s
+            pipeline.on_joints(sample.joints_rad, t, host_time_s=sample.host_time_s)
+            pressed = bool(sample.buttons & 1) and not last_buttons & 1
+            last_buttons = sample.buttons
+            if self.trigger == "scripted":
+                pressed = bool(pending_scripted) and t >= pending_scripted[0]
+                if pressed:
+                    pending_scripted.pop(0)
+            if pressed:
+                triggers += 1
+                if len(touched_base) < n_fiducials:
+                    touched_base.append(model_probe.positions(sample.joints_rad[None])[0])
+                    if len(touched_base) == n_fiducials:
+                        fit = fit_fiducials(np.array(touched_base), phantom.fiducials_mm)
+                        pipeline.tracker.s_t_b = fit.matrix
+                        recorder.header(self._header(ctx, fit, model_probe, wavenumbers))
+                else:
+                    outcome = self._scan(
+                        arm, spectrometer, pipeline, phantom, sample, script_t, script_q, world_probe,
+                        model_probe, s_t_b_true, wavenumbers, device_times,
+                    )  # fmt: skip
+                    if outcome is None:
+                        rejected += 1
+                    else:
+                        truth, label, error = outcome
+                        truths.append(truth)
+                        labels.append(label)
+                        if error is not None:
+                            errors.append(error)
+            if t >= end_time:
+                break
+        elapsed = time.monotonic() - started
+        truths_a, labels_a = np.array(truths), np.array(labels)
+        placed = labels_a != ""
+        times = np.array(device_times)
+        metrics = {
+            "n_triggers": float(triggers),
+            "n_scans": float(len(truths)),
+            "n_markers": float(placed.sum()),
+            "acquisitions_rejected_motion": float(rejected),
+            "marker_accuracy": float(np.mean(labels_a[placed] == truths_a[placed])) if placed.any() else float("nan"),
+            "marker_position_error_mean_mm": float(np.mean(errors)) if errors else float("nan"),
+            "marker_position_error_max_mm": float(np.max(errors)) if errors else float("nan"),
+            "registration_fre_rms_mm": fit.fre_rms_mm if fit is not None else float("nan"),
+            "tracking_rate_hz": len(times) / elapsed,
+            "tracking_latency_p50_ms": percentile_ms(pipeline.tracking_latency_s, 50),
+            "tracking_latency_p99_ms": percentile_ms(pipeline.tracking_latency_s, 99),
+            "marker_latency_p50_ms": percentile_ms(pipeline.marker_latency_s, 50),
+            "marker_latency_p99_ms": percentile_ms(pipeline.marker_latency_s, 99),
+            "recorded_tracking_samples": float(recorder.counts["tracking"]),
+            "recorded_duplicate_samples": float(len(times) - len(np.unique(times))),
+            "arm_dropped_packets": float(arm.dropped_packets),
+            "arm_reconnects": float(arm.link.stats.reconnects),
+            "tracking_lost_events": float(stale_events),
+            "session_duration_s": elapsed,
+        }
+        if fit is None:
+            log.warning("session ended before all %d fiducials were touched: no registration", n_fiducials)
+        for path in sorted(recorder.folder.glob("*")):
+            if path.is_file():
+                ctx.log_artifact(path, "session")
+        return metrics
+
+    def _header(self, ctx: RunContext, fit: Any, model_probe: Any, wavenumbers: np.ndarray) -> dict[str, Any]:
+        return {
+            "s_t_b": fit.matrix,
+            "ee_t_rp": np.eye(4),
+            "robot": ctx.node("robot"),
+            "tool_probe": model_probe.tool,
+            "fiducials_mm": fit.fixed,
+            "fre_per_fiducial_mm": fit.fre_per_fiducial_mm,
+            "model": "model.skops" if self.model_uri is None else self.model_uri,
+            "min_signal_counts": self.min_signal_counts,
+            "wavenumbers_cm1": wavenumbers,
+        }
+
+    def _scan(
+        self, arm, spectrometer, pipeline, phantom, sample, script_t, script_q, world_probe, model_probe,
+        s_t_b_true, wavenumbers, device_times,
+    ) -> tuple[str, str, float | None] | None:  # fmt: skip
+        """One acquisition at a trigger; None if the probe moved during it."""
+        t0 = sample.device_time_s
+        true_q = np.array([np.interp(t0, script_t, script_q[:, j]) for j in range(script_q.shape[1])])
+        true_tip = (s_t_b_true @ np.append(world_probe.positions(true_q[None])[0], 1.0))[:3]
+        material = phantom.material_at(true_tip[None], self.material_tolerance_mm)[0]
+        spectrometer.command(f"SIM SAMPLE {material or 'NONE'}")
+        counts = spectrometer.intensities(correct_dark_counts=True)
+        received = time.monotonic()
+        # Drain the samples streamed during the acquisition: the probe must have stayed still.
+        tips = [model_probe.positions(sample.joints_rad[None])[0]]
+        while True:
+            follow = arm.read_stream_sample()
+            if follow.device_time_s <= device_times[-1]:
+                continue
+            device_times.append(follow.device_time_s)
+            pipeline.on_joints(follow.joints_rad, follow.device_time_s, host_time_s=follow.host_time_s)
+            tips.append(model_probe.positions(follow.joints_rad[None])[0])
+            if follow.device_time_s - t0 >= self.acquisition_s:
+                break
+        spread = float(np.max(np.linalg.norm(np.array(tips) - tips[0], axis=1)))
+        if spread > self.still_tolerance_mm:
+            log.info("probe moved %.2f mm during the acquisition: scan rejected", spread)
+            return None
+        truth = {"true_label": material, "true_tip_mm": true_tip}
+        marker = pipeline.on_spectrum(wavenumbers, counts, sample.joints_rad, extra=truth, received_s=received)
+        error = float(np.linalg.norm(marker.position_mm - true_tip)) if marker is not None else None
+        return material, (marker.label if marker else ""), error
