@@ -1,0 +1,107 @@
+"""Preprocessing throughput: the seed's default chain, and our adaptive minmax vs pybaselines' (looped).
+
+One process, 1,000 spectra x 1,310 points of two kinds: synthetic (pseudo-Voigt peaks on polynomial +
+exponential fluorescence, noise, spikes; the background_benchmark generator) and the ramanchada2 raw
+spectra interpolated onto 1,310 points over 200..1900 cm^-1 and tiled to 1,000 rows. Prints spectra/s
+of the default chain (``conf/preprocess/default.yaml``) and of each step, and adaptive minmax alone:
+ours (batched, BLAS pinned to one thread per worker) against pybaselines' ``adaptive_minmax`` looped
+over the same spectra, as a ratio. Goals (issue 4, on a 2-core machine): default chain >= 1,000
+spectra/s; ours >= 5x pybaselines. Not a test: numbers depend on the machine and its load.
+
+    .venv/bin/python benchmarks/preprocess.py [--n 1000] [--peer-n 300] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+from threadpoolctl import threadpool_limits
+
+from sensorbot.experiments.background_benchmark import synthetic_spectra
+from sensorbot.spectra.preprocessing import Pipeline
+from sensorbot.spectra.preprocessing.polynomial import adaptive_minmax
+
+REPO = Path(__file__).resolve().parents[1]
+POINTS = 1310
+
+
+def synthetic(n: int) -> tuple[np.ndarray, np.ndarray]:
+    axis = np.linspace(400.0, 1800.0, POINTS)
+    ratios = [0.1, 1.0, 10.0, 100.0, 1000.0]
+    data = synthetic_spectra(np.random.default_rng(0), axis, ratios, -(-n // len(ratios)), 1.0, 3)
+    return data["X"][:n] * 1000.0, axis
+
+
+def ramanchada2(n: int) -> tuple[np.ndarray, np.ndarray]:
+    from sensorbot.spectra.readers.ramanchada2 import Ramanchada2Dataset
+
+    axis = np.linspace(200.0, 1900.0, POINTS)
+    spectra = [s for s in Ramanchada2Dataset().load_spectra() if s.wavenumbers[0] <= 200 and s.wavenumbers[-1] >= 1900]
+    X = np.vstack([np.interp(axis, s.wavenumbers, s.intensities) for s in spectra])
+    return np.resize(X, (n, POINTS)), axis
+
+
+def best_of(repeats: int, func) -> float:  # noqa: ANN001 - any callable
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--n", type=int, default=1000, help="spectra per data set")
+    parser.add_argument("--peer-n", type=int, default=300, help="spectra for the (slow) pybaselines loop")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    args = parser.parse_args()
+    chain = yaml.safe_load((REPO / "conf" / "preprocess" / "default.yaml").read_text())
+    print(f"cores: {os.cpu_count()}, load average: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    for label, (X, axis) in {"synthetic": synthetic(args.n), "ramanchada2": ramanchada2(args.n)}.items():
+        bench(label, X, axis, chain, args.repeats, args.peer_n)
+
+
+def bench(label: str, X: np.ndarray, axis: np.ndarray, chain: dict, repeats: int, peer_n: int) -> None:
+    """Print the throughput lines for one data set."""
+    print(f"\n== {label}: {X.shape[0]} spectra x {X.shape[1]} points")
+    for jobs in (1, -1):
+        steps = [dict(s, n_jobs=jobs) if s["name"] == "adaptive_minmax" else s for s in chain["steps"]]
+        pipe = Pipeline.from_config({"steps": steps})
+        with threadpool_limits(limits=1, user_api="blas"):
+            seconds = best_of(repeats, lambda p=pipe: p.fit_transform(X, axis))
+        print(f"default chain (adaptive_minmax n_jobs={jobs:2d}): {X.shape[0] / seconds:8.0f} spectra/s")
+    pipe = Pipeline.from_config(chain)
+    current = X
+    for step in pipe.steps_:
+        with threadpool_limits(limits=1, user_api="blas"):
+            seconds = best_of(repeats, lambda s=step, c=current: s.transform(c, axis))
+        print(f"  step {step.step_name:18s}: {X.shape[0] / seconds:8.0f} spectra/s")
+        current, _ = step.transform(current, axis)
+    ours = {}
+    for jobs in (1, -1):
+        with threadpool_limits(limits=1, user_api="blas"):
+            seconds = best_of(repeats, lambda j=jobs: adaptive_minmax(X, axis, n_jobs=j))
+        ours[jobs] = X.shape[0] / seconds
+        print(f"adaptive_minmax ours (n_jobs={jobs:2d}):       {ours[jobs]:8.0f} spectra/s")
+    try:
+        from pybaselines import Baseline
+    except ImportError:
+        print("pybaselines not installed: no peer comparison (pip install -e '.[test]')")
+        return
+    peer_rows = X[:peer_n]
+    fitter = Baseline(axis)
+    with threadpool_limits(limits=1, user_api="blas"):
+        seconds = best_of(1, lambda: [fitter.adaptive_minmax(row) for row in peer_rows])
+    peer = peer_rows.shape[0] / seconds
+    print(f"adaptive_minmax pybaselines (looped):  {peer:8.0f} spectra/s")
+    print(f"ratio ours/pybaselines: {ours[1] / peer:.1f}x (1 thread), {ours[-1] / peer:.1f}x (all cores)")
+
+
+if __name__ == "__main__":
+    main()
