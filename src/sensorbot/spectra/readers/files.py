@@ -9,7 +9,6 @@ glob pattern, or several folders, and makes **groups from subfolder names**.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -139,9 +138,3 @@ class FilesDataset:
 
     def load(self) -> SpectralSet:
         return spectra_to_set(self.load_spectra(), self.resample, what="files dataset")
-
-
-def read_any(paths: Iterable[Path | str]) -> list[Spectrum]:
-    """Read files with the ``auto`` reader (a convenience for scripts and tests)."""
-    reader = AutoReader()
-    return [s for p in paths for s in reader.read(p)]

@@ -131,10 +131,10 @@ class TextReader:
                 None,
             )
             if start is None:
-                first = next(line for line in lines if line.strip())
-                fields = split_fields(first, self._layout(first)[0])
+                index = next(i for i, line in enumerate(lines) if line.strip())
+                fields = split_fields(lines[index], self._layout(lines[index])[0])
                 if len(fields) < need and all(_NUMBER.match(f) for f in fields):
-                    raise SpectrumFileError(path, f"only {len(fields)} column(s); need {need}", line=1)
+                    raise SpectrumFileError(path, f"only {len(fields)} column(s); need {need}", line=index + 1)
                 raise SpectrumFileError(
                     path, f"no numeric data with {need} columns in the first {self.max_header_lines + 1} lines"
                 )
