@@ -4,7 +4,20 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.sensorbot-installed
 
-.PHONY: setup run test lint sweep-demo ui
+.PHONY: setup system-deps run test lint ui
+
+# Services the test suite starts (PostgreSQL for the tracking-server and library tests, Chromium for the
+# MLflow UI test). Installed from Debian's packages when missing and we are root; otherwise those tests skip.
+system-deps:
+	@missing=""; \
+	ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || missing="$$missing postgresql"; \
+	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing Debian packages:$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing >/dev/null; \
+	  else echo "note: not root, not installing$$missing; the tests that need them will skip"; fi; \
+	fi
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,7 +31,7 @@ setup: $(STAMP)
 run: setup
 	$(BIN)/sensorbot
 
-test: setup
+test: setup system-deps
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/pytest -q -p no:cacheprovider
 
