@@ -174,3 +174,13 @@ def test_not_an_spc_file_is_refused(tmp_path):
     bad.write_bytes(b"\x00\x99" + bytes(600))
     with pytest.raises(SpectrumFileError, match="version byte 0x99"):
         read_spc_contents(bad)
+
+
+def test_log_block_key_values_become_metadata():
+    (raman,) = build(READER, "spc").read(SPC_DIR / "RAMAN.SPC")
+    assert raman.metadata["comment"] == "FT Raman Spectrum Example"
+    raw = (SPC_DIR / "RAMAN.SPC").read_bytes()
+    logged = {k[4:]: v for k, v in raman.metadata.items() if k.startswith("log_")}
+    assert "LWN" in logged
+    for key, value in logged.items():
+        assert f"{key}={value}".encode("latin-1") in raw
