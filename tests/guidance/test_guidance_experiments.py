@@ -4,6 +4,19 @@ import json
 
 import pytest
 
+
+def _replay(session, tmp_path):
+    """guidance_replay in this process (the app is exercised by the recording runs)."""
+    from omegaconf import OmegaConf
+
+    from sensorbot.experiments.base import RunContext
+    from sensorbot.registry import EXPERIMENT, build
+
+    node = {"name": "guidance_replay", "session": str(session)}
+    ctx = RunContext(cfg=OmegaConf.create({"task": node}), output_dir=tmp_path / "replay")
+    return build(EXPERIMENT, node).run(ctx)
+
+
 TARGETS = (
     "task.plan={kind: targets, targets_mm: [[-25,-20,0],[-20,-25,5],[25,-20,0],[30,-15,-5],"
     "[-25,22,0],[-20,20,5],[25,22,0],[28,20,-5],[0,0,0],[0,40,0]]}"
@@ -11,7 +24,7 @@ TARGETS = (
 
 
 @pytest.mark.slow
-def test_phantom_scan_markers_accurate_and_replay_identical(sensorbot_app):
+def test_phantom_scan_markers_accurate_and_replay_identical(sensorbot_app, tmp_path):
     scan = sensorbot_app("experiment=guidance_phantom", "task.igtl_port=0", TARGETS)
     assert scan.returncode == 0, scan.output[-3000:]
     m = scan.metrics
@@ -25,9 +38,7 @@ def test_phantom_scan_markers_accurate_and_replay_identical(sensorbot_app):
     logged = {a.path for a in scan.client().list_artifacts(scan.run_id, "session")}
     assert {"session/markers.jsonl", "session/tracking.jsonl", "session/spectra.jsonl"} <= logged
 
-    replay = sensorbot_app("experiment=guidance_replay", f"task.session={scan.output_dir / 'session'}")
-    assert replay.returncode == 0, replay.output[-3000:]
-    r = replay.metrics
+    r = _replay(scan.output_dir / "session", tmp_path)
     assert r["replayed_markers"] == r["recorded_markers"] == 8
     assert r["replay_label_mismatches"] == 0
     assert r["replay_marker_max_difference_mm"] == 0.0
@@ -35,7 +46,7 @@ def test_phantom_scan_markers_accurate_and_replay_identical(sensorbot_app):
 
 
 @pytest.mark.slow
-def test_hand_held_session_survives_arm_faults_and_replays(sensorbot_app):
+def test_hand_held_session_survives_arm_faults_and_replays(sensorbot_app, tmp_path):
     # The disconnect falls in the first second, while the scripted operator still rests (the first
     # pedal press is at 1.5 s): a press during an outage would be lost, as with a real arm.
     faults = (
@@ -54,7 +65,6 @@ def test_hand_held_session_survives_arm_faults_and_replays(sensorbot_app):
     assert len(times) == m["recorded_tracking_samples"]
     assert all(later > earlier for earlier, later in zip(times[:-1], times[1:], strict=True))
 
-    replay = sensorbot_app("experiment=guidance_replay", f"task.session={session.output_dir / 'session'}")
-    assert replay.returncode == 0, replay.output[-3000:]
-    assert replay.metrics["replay_label_mismatches"] == 0
-    assert replay.metrics["replay_marker_max_difference_mm"] == 0.0
+    replay = _replay(session.output_dir / "session", tmp_path)
+    assert replay["replayed_markers"] == 4 and replay["replay_label_mismatches"] == 0
+    assert replay["replay_marker_max_difference_mm"] == 0.0

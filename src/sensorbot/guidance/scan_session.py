@@ -20,7 +20,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher, pack_transform
+from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher, pack_string, pack_transform
 from sensorbot.guidance.tracking import ProbeTracker
 
 log = logging.getLogger(__name__)
@@ -114,7 +114,8 @@ class Marker:
 
 
 class ScanPipeline:
-    """Tracking updates and acquisitions in; TRANSFORMs, classifications and POINT markers out (recorded)."""
+    """Tracking updates and acquisitions in; TRANSFORMs, POINT markers and a STRING with the class and
+    confidence per classification out to OpenIGTLink; everything recorded."""
 
     def __init__(
         self,
@@ -173,6 +174,8 @@ class ScanPipeline:
         tip = self.tracker.tips(np.asarray(joints))[0]
         marker = Marker(seq, label, confidence, tip)
         self.markers.add(label, tip, name=f"{label}-{seq}")
+        if self.server is not None:
+            self.server.send(pack_string("Classification", f"{label} {confidence:.1f}%"))
         self.marker_latency_s.append(time.monotonic() - received)
         if self.recorder is not None:
             self.recorder.write("markers", {"seq": seq, "label": label, "position_mm": tip, **(extra or {})})
