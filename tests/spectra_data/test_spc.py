@@ -13,6 +13,7 @@ Where the two readers disagree the SPC specification decides, and each case is a
   decoding of the spec's byte layout (``test_input.spc`` has a truncated log block; its data are whole).
 """
 
+import re
 import struct
 from pathlib import Path
 
@@ -182,5 +183,8 @@ def test_log_block_key_values_become_metadata():
     raw = (SPC_DIR / "RAMAN.SPC").read_bytes()
     logged = {k[4:]: v for k, v in raman.metadata.items() if k.startswith("log_")}
     assert "LWN" in logged
-    for key, value in logged.items():
-        assert f"{key}={value}".encode("latin-1") in raw
+    for key, value in logged.items():  # values are stored padded with blanks: "SCANS= 50 \r\n"
+        pattern = (
+            rb"[\r\n]" + re.escape(key.encode("latin-1")) + rb"=\s*" + re.escape(value.encode("latin-1")) + rb"\s*\r\n"
+        )
+        assert re.search(pattern, raw), key
