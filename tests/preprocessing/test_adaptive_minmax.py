@@ -23,7 +23,13 @@ def test_plain_matches_reference(reference_case: ReferenceCase) -> None:
 
 @pytest.mark.parametrize(
     "variant",
-    ["plain", pytest.param("weighted", marks=pytest.mark.xfail(reason="weighted not yet matched", strict=False))],
+    [
+        "plain",
+        pytest.param(
+            "weighted",
+            marks=pytest.mark.xfail(reason="weighted schedule reconstructed, not exact (see below)", strict=True),
+        ),
+    ],
 )
 def test_batched_fast_path_matches_reference(reference_case: ReferenceCase, variant: str) -> None:
     """Many scaled/shifted copies in one batch (several chunks, two threads) all meet the bound."""
@@ -39,12 +45,34 @@ def test_batched_fast_path_matches_reference(reference_case: ReferenceCase, vari
     assert (result.order == REFERENCE_FS[c.name][1]).all()
 
 
-@pytest.mark.xfail(reason="weighted variant not yet matched to the reference", strict=False)
-def test_weighted_matches_reference(reference_case: ReferenceCase) -> None:
+@pytest.mark.xfail(reason="the reference's weight schedule is not published; ours is a reconstruction", strict=True)
+def test_weighted_matches_reference_exactly(reference_case: ReferenceCase) -> None:
+    c = reference_case
+    result = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True)
+    assert np.abs(result.background[0] - c.weighted).max() <= BOUND * c.span
+
+
+def test_weighted_reconstruction_is_close_to_reference(reference_case: ReferenceCase) -> None:
+    """What the reconstruction achieves: same order, same touching points, within 0.15 % of the range."""
     c = reference_case
     result = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True)
     assert result.order[0] == REFERENCE_FS[c.name][1]
-    assert np.abs(result.background[0] - c.weighted).max() <= BOUND * c.span
+    assert np.abs(result.background[0] - c.weighted).max() <= 1.5e-3 * c.span
+    np.testing.assert_array_equal(result.background[0] <= c.intensities, c.weighted <= c.intensities)
+    plain = adaptive_minmax(c.intensities[None], c.wavenumbers).background[0]
+    assert np.mean(result.background[0] <= c.intensities) > np.mean(plain <= c.intensities)
+
+
+def test_weighted_batch_equals_per_spectrum(reference_cases: list[ReferenceCase]) -> None:
+    c = reference_cases[1]
+    X = np.vstack(
+        [c.intensities * s for s in (1.0, 0.5, 3.0)]
+        + [np.interp(c.wavenumbers, r.wavenumbers, r.intensities) for r in reference_cases]
+    )
+    batch = adaptive_minmax(X, c.wavenumbers, weighted=True, n_jobs=2).background
+    for i in range(X.shape[0]):
+        one = adaptive_minmax(X[i : i + 1], c.wavenumbers, weighted=True).background[0]
+        np.testing.assert_allclose(batch[i], one, rtol=1e-9, atol=1e-9 * np.ptp(X[i]))
 
 
 def test_step_subtracts_and_exposes_fit(reference_cases: list[ReferenceCase]) -> None:

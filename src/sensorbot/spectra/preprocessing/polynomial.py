@@ -18,7 +18,12 @@ does it (``../shared/data/adaptive_minmax_reference``; reproduced to ~1e-10 of t
 The **weighted** variant (seed §3.5.3: "weights certain points to reduce the likelihood of the
 estimated background having a higher intensity than the spectrum") re-weights, at each iteration, the
 points where the fit lies above the spectrum, as if they were repeated in the least-squares problem:
-see :func:`minmax_fits` for the weight schedule.
+see :func:`minmax_fits` for the weight schedule. The reference's exact schedule is not published (the
+shared README only outlines it), and this one is our reconstruction: on the three WSU spectra it ends
+on the same points touching the spectrum as the reference (the fraction of background points below
+the spectrum is identical: 0.9962, 0.9975, 0.9954) but differs by up to 0.068 %, 0.13 % and 0.077 % of
+the spectrum's range, because the polynomial directions that the touching points no longer constrain
+are set by the early iterations' weights. The plain variant is exact (~1e-10) and is the default.
 
 **modpoly / imodpoly** (Lieber & Mahadevan-Jansen 2003; Gan et al. 2006; Zhao et al. 2007) follow
 pybaselines' definitions and stopping rules (relative change of the baseline, resp. of the residual
