@@ -185,6 +185,6 @@ def test_log_block_key_values_become_metadata():
     assert "LWN" in logged
     for key, value in logged.items():  # values are stored padded with blanks: "SCANS= 50 \r\n"
         pattern = (
-            rb"[\r\n]" + re.escape(key.encode("latin-1")) + rb"=\s*" + re.escape(value.encode("latin-1")) + rb"\s*\r\n"
+            rb"(?<!\w)" + re.escape(key.encode("latin-1")) + rb"=\s*" + re.escape(value.encode("latin-1")) + rb"\s*\r\n"
         )
         assert re.search(pattern, raw), key
