@@ -125,3 +125,17 @@ def test_invalid_parameters_are_refused() -> None:
         AdaptiveMinmax(fs_thresholds=[1.0, 0.5, 2, 3, 4])
     with pytest.raises(ValueError, match="at least"):
         AdaptiveMinmax().transform(np.ones((1, 5)) * np.arange(5), np.arange(5.0))
+
+
+def test_region_background_redoes_the_subtraction_inside_the_range(reference_cases: list[ReferenceCase]) -> None:
+    from sensorbot.registry import PREPROCESS, build
+
+    c = reference_cases[2]
+    first, _ = AdaptiveMinmax().transform(c.intensities[None], c.wavenumbers)
+    step = build(PREPROCESS, {"name": "region_background", "start": 1200.0, "stop": 1500.0})
+    out, _ = step.transform(first, c.wavenumbers)
+    inside = (c.wavenumbers >= 1200.0) & (c.wavenumbers <= 1500.0)
+    np.testing.assert_array_equal(out[0, ~inside], first[0, ~inside])
+    region = adaptive_minmax(first[:, inside], c.wavenumbers[inside])
+    np.testing.assert_allclose(out[0, inside], np.maximum(first[0, inside] - region.background[0], 0))
+    assert np.isnan(step.background_[0, ~inside]).all() and step.order_[0] == region.order[0]

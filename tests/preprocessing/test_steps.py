@@ -50,7 +50,9 @@ def artifact_config(axis: np.ndarray) -> dict:
 
 
 def test_every_registered_step_has_a_batch_check() -> None:
-    assert set(PREPROCESS.names()) == set(STEP_CONFIGS) | {"artifact_removal"}
+    """Every built-in step (plugins from entry points aside) is listed above."""
+    ours = {n for n in PREPROCESS.names() if PREPROCESS.get(n).__module__.startswith("sensorbot.spectra.preprocessing")}
+    assert ours == set(STEP_CONFIGS) | {"artifact_removal"}
 
 
 @pytest.mark.parametrize("name", [*sorted(STEP_CONFIGS), "artifact_removal"])

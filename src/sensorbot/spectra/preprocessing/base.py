@@ -132,7 +132,10 @@ class PreprocessStep(BaseEstimator):
         values = np.asarray(getattr(self, name))
         if values.shape[:1] == (n_rows,) and index.size == n_rows:
             return
-        fill = 0 if np.issubdtype(values.dtype, np.integer) else np.nan
+        if values.dtype == bool:
+            fill: object = False
+        else:
+            fill = 0 if np.issubdtype(values.dtype, np.integer) else np.nan
         full = np.full((n_rows, *values.shape[1:]), fill, dtype=values.dtype)
         full[index] = values
         setattr(self, name, full)

@@ -63,7 +63,12 @@ def modified_z_scores(X: np.ndarray) -> np.ndarray:
 
 @PREPROCESS.register("spike_removal")
 class SpikeRemoval(PreprocessStep):
-    """Cosmic-ray removal by modified z-score on the first difference (Whitaker & Hayes 2018)."""
+    """Cosmic-ray removal by modified z-score on the first difference (Whitaker & Hayes 2018).
+
+    After ``transform``, ``spike_mask_`` ``(n, p)`` marks the points that were replaced or flagged.
+    """
+
+    per_spectrum = ("spike_mask_",)
 
     def __init__(self, threshold: float = 6.0, window: int = 3) -> None:
         self.threshold = threshold
