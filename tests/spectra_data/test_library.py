@@ -153,3 +153,10 @@ def test_query_of_a_missing_library_is_an_error_not_a_new_file(tmp_path):
     with pytest.raises(LibraryError, match="no spectral library"):
         dataset.load()
     assert not (tmp_path / "none.db").exists()
+
+
+def test_explicit_sqlalchemy_url(tmp_path):
+    library = SpectralLibrary(f"sqlite:///{tmp_path / 'by_url.db'}")
+    library.import_set(make_set(4))
+    assert library.url.startswith("sqlite:///") and (tmp_path / "by_url.db").is_file()
+    assert SpectralLibrary(str(tmp_path / "by_url.db")).count() == 4

@@ -195,3 +195,12 @@ def test_spectral_set_numpy_and_pandas_round_trips():
     np.testing.assert_array_equal(back.wavenumbers, data.wavenumbers)
     assert back.labels.tolist() == data.labels.tolist()
     pd.testing.assert_frame_equal(back.metadata, data.metadata, check_column_type=False)
+
+
+def test_auto_reader_recognises_a_wide_table(shared_data):
+    from sensorbot.spectra.readers.wide import WideTableReader
+
+    path = shared_data / "rampp" / "Microplasbial MP variants FW.CSV"
+    assert isinstance(sniff_reader(path), WideTableReader)
+    spectra = build(READER, "auto").read(path)
+    assert len(spectra) == 64 and spectra[0].metadata["name"] == "PS V1"
