@@ -30,7 +30,16 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.guidance.scan_session import percentile_ms
+from sensorbot.guidance.fiducial_registration import fit_fiducials
+from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher
+from sensorbot.guidance.phantom import Phantom, plan_targets
+from sensorbot.guidance.scan_session import (
+    ScanPipeline,
+    SessionRecorder,
+    SpectrumClassifier,
+    percentile_ms,
+)
+from sensorbot.guidance.tracking import ProbeTracker
 from sensorbot.registry import EXPERIMENT, ConfigError
 
 log = logging.getLogger(__name__)
@@ -96,11 +105,12 @@ class GuidancePhantom(Experiment):
 
     # ------------------------------------------------------------------------------------------ setup
     def _model(self, ctx: RunContext, data: Any) -> Any:
-        """The spectral classifier: the configured MLflow model, or one trained on ``train`` spectra."""
+        """The spectral classifier: the configured model (MLflow URI, run id or ``.skops`` file, as for
+        ``raman_classify``), or one trained here on the ``train`` spectra."""
         if self.model_uri:
-            import mlflow.pyfunc
+            from sensorbot.experiments.raman_classify import load_model
 
-            return mlflow.pyfunc.load_model(self.model_uri)
+            return load_model(self.model_uri, getattr(getattr(ctx.tracker, "settings", None), "uri", None))
         from sensorbot.spectra.binning import resample
         from sensorbot.spectra.classification import build_pipeline
         from sensorbot.spectra.model import SpectralSet
@@ -122,11 +132,6 @@ class GuidancePhantom(Experiment):
         from sensorbot.devices.aesop import AesopRobot
         from sensorbot.devices.emulator import EmulatorProcess
         from sensorbot.devices.verax import VeraxSpectrometer, write_library
-        from sensorbot.guidance.fiducial_registration import fit_fiducials
-        from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher
-        from sensorbot.guidance.phantom import Phantom, plan_targets
-        from sensorbot.guidance.scan_session import ScanPipeline, SessionRecorder, SpectrumClassifier
-        from sensorbot.guidance.tracking import ProbeTracker
 
         phantom_node = ctx.node("phantom")
         try:
@@ -176,7 +181,6 @@ class GuidancePhantom(Experiment):
                 return self._scan(
                     ctx, phantom, targets, robot, spectrometer, server, recorder, classify,
                     model_probe, world_probe, s_t_b_true, rng, started,
-                    fit_fiducials, MarkerPublisher, ScanPipeline, ProbeTracker,
                 )  # fmt: skip
             finally:
                 spectrometer.close()
@@ -219,7 +223,6 @@ class GuidancePhantom(Experiment):
     def _scan(
         self, ctx, phantom, targets, robot, spectrometer, server, recorder, classify,
         model_probe, world_probe, s_t_b_true, rng, started,
-        fit_fiducials, MarkerPublisher, ScanPipeline, ProbeTracker,
     ) -> dict[str, float]:  # fmt: skip
         # --- registration: touch the fiducials (steered by the true kinematics) ----------------------
         b_t_s_true = np.linalg.inv(s_t_b_true)

@@ -71,9 +71,9 @@ class GuidanceReplay(Experiment):
         if (folder / str(model_ref)).is_file():
             model = SpectralModel.load(folder / str(model_ref))
         else:
-            import mlflow.pyfunc
+            from sensorbot.experiments.raman_classify import load_model
 
-            model = mlflow.pyfunc.load_model(model_ref)
+            model = load_model(str(model_ref), getattr(getattr(ctx.tracker, "settings", None), "uri", None))
         classify = SpectrumClassifier(model, float(header["min_signal_counts"]))
         wavenumbers = np.asarray(header["wavenumbers_cm1"], dtype=float)
         server = IgtlServer(port=self.igtl_port).start() if self.igtl_port is not None else None
