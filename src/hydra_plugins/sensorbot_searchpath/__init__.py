@@ -34,7 +34,10 @@ def lab_conf_dirs() -> list[tuple[str, Path]]:
     """``(entry point name, folder)`` for every installed lab conf folder."""
     found = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        spec = importlib.util.find_spec(ep.value)
+        try:
+            spec = importlib.util.find_spec(ep.value)
+        except ModuleNotFoundError:
+            spec = None
         if spec is None or not spec.submodule_search_locations:
             raise LabConfCollision(
                 f"entry point {ep.name!r} in group {ENTRY_POINT_GROUP!r} names {ep.value!r}, which is not an "

@@ -1,0 +1,1 @@
+"""The lab's config folder (declared through the ``sensorbot.conf`` entry point)."""
