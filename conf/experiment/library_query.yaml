@@ -11,3 +11,4 @@ task:
   name: library_query
   export: tsv            # tsv | csv | none
   group: null            # name: also save the matches as a group file (groups.yaml)
+  copy_to: null          # folder for two-column copies of the matches (run = the run directory); the group lists them

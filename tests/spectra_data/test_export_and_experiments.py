@@ -66,7 +66,8 @@ def test_import_then_query_experiments(tmp_path):
     again, _ = run_experiment(tmp_path, task, conf("dataset/rampp.yaml"))
     assert again["n_spectra_imported"] == 0 and again["library_size"] == 127
     query = {**conf("dataset/library_query.yaml"), "url": url, "where": {"water": "SW", "label": ["PS", "PE"]}}
-    metrics, ctx = run_experiment(tmp_path, {"name": "library_query", "group": "sw_ps_pe"}, query)
+    task = {"name": "library_query", "group": "sw_ps_pe", "copy_to": "run"}
+    metrics, ctx = run_experiment(tmp_path, task, query)
     data = build(DATASET, {"name": "rampp"}).load()
     first = ~pd.DataFrame(data.intensities).duplicated().to_numpy()  # the library keeps first occurrences
     expected = first & data.where(water="SW", label=["PS", "PE"])
@@ -74,8 +75,9 @@ def test_import_then_query_experiments(tmp_path):
     matches = pd.read_csv(ctx.output_dir / "matches.tsv", sep="\t")
     assert matches["name"].tolist() == data.metadata["name"][expected].tolist()
     assert set(matches["water"]) == {"SW"}
-    (group,) = load_groups(ctx.output_dir / "groups.yaml")
-    assert group.name == "sw_ps_pe"
+    (group,) = load_groups(ctx.output_dir / "groups.yaml")  # checks that every copy exists
+    assert group.name == "sw_ps_pe" and len(group) == expected.sum()
+    assert all(f.startswith(str(ctx.output_dir / "spectra")) for f in group.files)
 
 
 def test_groups_setops_experiment_from_subfolders(tmp_path, shared_data):

@@ -160,3 +160,18 @@ def test_explicit_sqlalchemy_url(tmp_path):
     library.import_set(make_set(4))
     assert library.url.startswith("sqlite:///") and (tmp_path / "by_url.db").is_file()
     assert SpectralLibrary(str(tmp_path / "by_url.db")).count() == 4
+
+
+def test_query_copies_to_local_files_and_group(library, tmp_path):
+    from sensorbot.registry import READER
+
+    data = make_set(12)
+    library.import_set(data)
+    group = library.query_group("skin", {"organ": "skin"}, copy_to=tmp_path / "copies")
+    expected = np.flatnonzero(data.metadata["organ"].to_numpy() == "skin")
+    assert len(group) == len(expected) > 0
+    reader = build(READER, "text")
+    for path, i in zip(group.files, expected, strict=True):
+        (copy,) = reader.read(path)
+        np.testing.assert_array_equal(copy.intensities, data.intensities[i])  # %.17g is lossless
+        np.testing.assert_array_equal(copy.wavenumbers, data.wavenumbers)

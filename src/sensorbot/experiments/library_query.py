@@ -2,26 +2,33 @@
 
 The query is the ``library_query`` dataset (``dataset.where``: ``{key: value | [values] | {op: value}}``);
 any other dataset works too. The matches are written as a wide table with a metadata header block
-(tab or CSV, for SPSS/Excel/R), their metadata as a TSV, and optionally as a group file.
+(tab or CSV, for SPSS/Excel/R), their metadata as a TSV, and optionally as a group file: of their
+source files, or (``copy_to``) of local two-column copies written by the query, as seed §3.5.2.1 does.
 """
 
 from __future__ import annotations
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT
-from sensorbot.spectra.export import export_wide
+from sensorbot.spectra.export import export_wide, write_spectrum_files
 from sensorbot.spectra.groups import Group, save_groups
+from sensorbot.spectra.readers.base import resolve_path
 
 
 @EXPERIMENT.register("library_query")
 class LibraryQuery(Experiment):
-    """Load ``dataset`` (a library query), export it as ``export`` (tsv, csv or none), save ``group`` if named."""
+    """Load ``dataset`` (a library query), export it as ``export`` (tsv, csv or none), save ``group`` if named.
 
-    def __init__(self, export: str = "tsv", group: str | None = None) -> None:
+    ``copy_to``: a folder (repository-relative or absolute) for two-column copies of the matches; the
+    group then lists the copies. ``run`` puts them in the run directory (``spectra/``).
+    """
+
+    def __init__(self, export: str = "tsv", group: str | None = None, copy_to: str | None = None) -> None:
         if export not in ("tsv", "csv", "none"):
             raise ValueError(f"export must be 'tsv', 'csv' or 'none', got {export!r}")
         self.export = export
         self.group = group
+        self.copy_to = copy_to
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         data = ctx.build("dataset").load()
@@ -31,8 +38,15 @@ class LibraryQuery(Experiment):
         if self.export != "none":
             path = export_wide(data, ctx.artifact_path(f"spectra.{self.export}"))
             ctx.log_artifact(path)
+        copies = None
+        if self.copy_to:
+            folder = (
+                ctx.output_dir / "spectra" if self.copy_to == "run" else resolve_path(self.copy_to, "copy_to", False)
+            )
+            copies = [str(p) for p in write_spectrum_files(data.spectra(), folder)]
         if self.group:
-            path = save_groups([Group.from_set(self.group, data)], ctx.artifact_path("groups.yaml"))
+            group = Group(self.group, copies) if copies is not None else Group.from_set(self.group, data)
+            path = save_groups([group], ctx.artifact_path("groups.yaml"))
             ctx.log_artifact(path)
         return {
             "n_spectra": float(len(data)),

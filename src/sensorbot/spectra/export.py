@@ -1,4 +1,4 @@
-"""Export a spectral set as a wide text table that SPSS, Excel and R read (seed §3.5.2).
+"""Export spectra as text: a wide table that SPSS, Excel and R read, or one two-column file each (seed §3.5.2).
 
 Layout (tab-delimited ``.tsv``/``.txt`` or comma-separated ``.csv``)::
 
@@ -10,19 +10,22 @@ Layout (tab-delimited ``.tsv``/``.txt`` or comma-separated ``.csv``)::
 The first column holds the field names, then the wavenumbers. In R:
 ``read.delim(f, skip = 1 + n_meta, header = FALSE)`` for the numbers, ``read.delim(f, nrows = n_meta)`` for
 the block; in pandas :func:`read_wide` does both. ``metadata_header=False`` writes the header row and the
-numbers only (a plain matrix for any program).
+numbers only (a plain matrix for any program). :func:`write_spectrum_files` writes one two-column
+(wavenumber, intensity) file per spectrum, the seed's working format (e.g. to convert SPC files, or to
+copy spectra found in the library to a local folder and group them).
 """
 
 from __future__ import annotations
 
 import csv
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from sensorbot.spectra.model import SpectralSet
+from sensorbot.spectra.model import SpectralSet, Spectrum
 
 HEADER_CELL = "spectrum"
 
@@ -113,3 +116,32 @@ def read_wide(path: str | Path, sep: str | None = None) -> SpectralSet:
     labels = meta.pop("label").to_numpy() if "label" in meta.columns else None
     meta.insert(0, "name", names)
     return SpectralSet.from_numpy(numbers[:, 0], numbers[:, 1:].T, labels, meta)
+
+
+def _file_stem(name: str) -> str:
+    stem = re.sub(r"[^0-9A-Za-z._-]+", "_", name).strip("._")
+    return stem or "spectrum"
+
+
+def write_spectrum_files(
+    spectra: Sequence[Spectrum], folder: str | Path, sep: str = "\t", float_format: str = "%.17g"
+) -> list[Path]:
+    """One two-column text file per spectrum in ``folder`` (names from ``name``, made unique); lossless
+    with the default ``%.17g``. Returns the paths in the order of ``spectra``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    used: set[str] = set()
+    paths = []
+    for i, s in enumerate(spectra):
+        stem = _file_stem(str(s.metadata.get("name") or f"spectrum_{i}"))
+        if "library_id" in s.metadata:
+            stem = f"{s.metadata['library_id']}_{stem}"
+        candidate, k = stem, 1
+        while candidate in used:
+            k += 1
+            candidate = f"{stem}_{k}"
+        used.add(candidate)
+        path = folder / f"{candidate}.txt"
+        np.savetxt(path, np.column_stack([s.wavenumbers, s.intensities]), delimiter=sep, fmt=float_format)
+        paths.append(path)
+    return paths

@@ -435,12 +435,24 @@ class SpectralLibrary:
             raise LibraryError(f"no spectrum in {self.url} matches {dict(where or {})}")
         return spectra_to_set(found, resample, what=f"library query {dict(where or {})}")
 
-    def query_group(self, name: str, where: Mapping[str, Any] | None = None, notes: str = "") -> Any:
-        """Matching spectra as a :class:`~sensorbot.spectra.groups.Group` of their source files."""
+    def query_group(
+        self, name: str, where: Mapping[str, Any] | None = None, notes: str = "", copy_to: str | Path | None = None
+    ) -> Any:
+        """Matching spectra as a :class:`~sensorbot.spectra.groups.Group`.
+
+        Without ``copy_to`` the group lists the spectra's source files; with it, the spectra are first
+        copied to that local folder as two-column text files (as the seed's database access does) and
+        the group lists the copies.
+        """
+        from sensorbot.spectra.export import write_spectrum_files
         from sensorbot.spectra.groups import Group
 
-        files = [s.metadata.get("source") for s in self.query(where)]
-        return Group(name, [f for f in files if f], notes=notes or f"library query {dict(where or {})}")
+        found = self.query(where)
+        notes = notes or f"library query {dict(where or {})} on {self.url}"
+        if copy_to is not None:
+            return Group(name, [str(p) for p in write_spectrum_files(found, copy_to)], notes=notes)
+        files = [s.metadata.get("source") for s in found]
+        return Group(name, [f for f in files if f], notes=notes)
 
     def metadata_table(self) -> pd.DataFrame:
         """Every stored spectrum's id, label, source, name and range (for browsing)."""
