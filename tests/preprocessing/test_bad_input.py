@@ -89,3 +89,15 @@ def test_region_and_band_outside_the_axis_are_refused() -> None:
         build(PREPROCESS, {"name": "normalize_band", "start": 100, "stop": 200}).transform(spectra(), AXIS)
     with pytest.raises(ConfigError, match="must be greater"):
         Pipeline.from_config([{"name": "crop", "start": 900, "stop": 800}])
+
+
+def test_artifact_from_a_file(tmp_path) -> None:  # noqa: ANN001 - pytest fixture
+    peak = 100 * np.exp(-0.5 * ((AXIS - 1200) / 6) ** 2)
+    path = tmp_path / "lens.txt"
+    np.savetxt(path, np.column_stack([AXIS[::-1], peak[::-1]]), delimiter="\t")  # descending, as exported
+    step = build(PREPROCESS, {"name": "artifact_removal", "path": str(path), "poly_order": 1})
+    sloped = 1000 + 0.3 * AXIS + np.random.default_rng(2).normal(0, 1, (3, AXIS.size))
+    step.transform(sloped + 0.5 * peak, AXIS)
+    assert step.scale_ == pytest.approx(np.full(3, 0.5), rel=0.01)
+    with pytest.raises(ValueError, match="does not exist"):
+        build(PREPROCESS, {"name": "artifact_removal", "path": str(tmp_path / "none.txt")}).transform(spectra(), AXIS)

@@ -10,7 +10,8 @@ for the whole batch at once: project ``a`` and every ``y`` off the polynomial sp
 max(0, ⟨a', y'⟩ / ⟨a', a'⟩)`` (the objective is a convex quadratic in ``s`` once ``c`` is eliminated,
 so clipping the unconstrained optimum at 0 is the NNLS solution; tested against ``scipy.optimize.nnls``).
 
-The artifact comes from a two-column text file (wavenumber cm⁻¹, intensity) or inline lists. An
+The artifact comes from a two-column text file (wavenumber cm⁻¹, intensity; ``path`` absolute or
+relative to the repository root) or inline lists. An
 artifact on another axis than the spectra is refused, unless ``resample: true`` asks for explicit
 linear interpolation onto the spectra's axis (it must cover that axis: no extrapolation).
 """
@@ -75,9 +76,9 @@ class ArtifactRemoval(PreprocessStep):
     def artifact_spectrum(self) -> tuple[np.ndarray, np.ndarray]:
         """The artifact as given: ``(wavenumbers, intensities)``, ascending."""
         if self.path is not None:
-            if not Path(self.path).is_file():
-                raise ValueError(f"artifact file {self.path!r} does not exist")
-            w, a = load_artifact(self.path)
+            from sensorbot.spectra.readers.base import resolve_path
+
+            w, a = load_artifact(resolve_path(self.path))
         else:
             w = np.asarray(self.artifact_wavenumbers, dtype=np.float64)
             a = np.asarray(self.artifact_intensities, dtype=np.float64)
