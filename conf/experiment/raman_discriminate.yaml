@@ -1,8 +1,10 @@
 # @package _global_
-# Discriminating-region analysis (seed §3.5.4.3, Fig. 3.7) on the mouse colon data: normal vs abnormal
-# (adenoma + carcinoma; Hp left out). PLS coefficients -> regions; peaks of both means inside them -> band table.
+# Discriminating-region analysis (seed §3.5.4.3, Fig. 3.7), by default on the mouse colon data: normal vs abnormal
+# (adenoma + carcinoma merged by task.relabel; Hp left out by task.exclude). PLS coefficients -> regions; peaks of
+# both group means inside them -> band table (biological categories only).
 #   sensorbot experiment=raman_discriminate dataset=mouse_colon
-# Other data: set discriminate.groups, e.g. dataset=rampp 'discriminate.groups={PS: [PS], ABS: [ABS]}'.
+# Other data: name the two groups, e.g. dataset=rampp 'discriminate.groups={PS: [PS], ABS: [ABS]}' bands.categories=null
+# (with discriminate.groups null the data must have exactly two labels; they are compared in sorted order).
 defaults:
   - /dataset: mouse_colon
   - /preprocess: none
@@ -14,12 +16,7 @@ defaults:
 
 preprocess:
   steps:
-    - name: normalize_minmax   # the spectra are already despiked and baseline-corrected
-
-discriminate:
-  groups:
-    normal: [Normal]
-    abnormal: [Adenom, Karzinom]
+    - name: normalize_minmax   # the mouse colon spectra are already despiked and baseline-corrected
 
 peaks:
   min_height_fraction: 0.02
@@ -29,10 +26,14 @@ bands:
 
 task:
   name: raman_discriminate
-  select: {}
-  exclude: {}
+  select: null
+  exclude:
+    label: [Hp]               # mouse colon: hyperplastic polyps are neither normal nor neoplastic
   label_key: null
-  relabel: {}
+  relabel:                    # labels not listed keep their name
+    Normal: normal
+    Adenom: abnormal
+    Karzinom: abnormal
   resample: null
   colors: null
   region_tolerance_cm: 2.0   # a peak centre this close to a region (cm^-1) counts as inside it

@@ -12,10 +12,10 @@ defaults:
 
 task:
   name: raman_peaks
-  select: {}
-  exclude: {}
+  select: null      # e.g. {water: [FW, ref]} or {label: [PS, PE]}
+  exclude: null
   label_key: null
-  relabel: {}
+  relabel: null     # e.g. {Adenom: abnormal, Karzinom: abnormal}
   resample: null
   colors: null
   max_figures: 12     # fitted-peak figures, one per characterized spectrum, at most this many

@@ -17,10 +17,10 @@ defaults:
 
 task:
   name: raman_plots
-  select: {}
-  exclude: {}
+  select: null      # e.g. {water: [FW, ref]} or {label: [PS, PE]}
+  exclude: null
   label_key: null
-  relabel: {}
+  relabel: null     # e.g. {Adenom: abnormal, Karzinom: abnormal}
   resample: null
   colors: null      # e.g. {Normal: tab:green, Karzinom: tab:red}; other groups get stable palette colours
 

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from sensorbot.experiments.base import RunContext
-from sensorbot.experiments.raman_plots import RamanPlots, prepare_inputs, render_plots
+from sensorbot.experiments.raman_plots import RamanPlots, build_plots, prepare_inputs, render_plots
 from sensorbot.registry import EXPERIMENT
 from sensorbot.spectra.discriminate import significant_peaks, two_groups
 from sensorbot.spectra.model import SpectralSet
@@ -50,6 +50,7 @@ class RamanDiscriminate(RamanPlots):
         self.region_tolerance_cm = region_tolerance_cm
 
     def run(self, ctx: RunContext) -> dict[str, float]:
+        plots = build_plots(ctx)
         data = self.selection().apply(ctx.build("dataset").load())
         analysis = ctx.build("analysis", key="discriminate")
         inputs, failures = prepare_inputs(ctx, data, self.colors)
@@ -91,7 +92,7 @@ class RamanDiscriminate(RamanPlots):
         ctx.log_text(coefficients.to_csv(sep="\t", index=False), "coefficients.tsv")
         notes = result.notes + characterized.notes
         ctx.log_text("\n".join(notes) + "\n" if notes else "no problems\n", "notes.txt")
-        manifest = render_plots(ctx, inputs)
+        manifest = render_plots(ctx, inputs, plots)
         a, b = result.groups
         log.info(
             "discriminate %s (%d) vs %s (%d): %d regions, %d significant peaks",

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from sensorbot.experiments.base import RunContext
-from sensorbot.experiments.raman_plots import RamanPlots, prepare_inputs, render_plots, safe_stem
+from sensorbot.experiments.raman_plots import RamanPlots, build_plots, prepare_inputs, render_plots, safe_stem
 from sensorbot.registry import EXPERIMENT
 from sensorbot.spectra.plots.base import save_figure
 from sensorbot.spectra.plots.interpretation import FittedPeaksPlot
@@ -47,6 +47,7 @@ class RamanPeaks(RamanPlots):
         self.max_figures = max_figures
 
     def run(self, ctx: RunContext) -> dict[str, float]:
+        plots = build_plots(ctx)
         data = self.selection().apply(ctx.build("dataset").load())
         analysis = ctx.build("analysis", key="peaks")
         bands = ctx.build("analysis", key="bands")
@@ -64,7 +65,7 @@ class RamanPeaks(RamanPlots):
         for spectrum in result.spectra[: self.max_figures]:
             figure = FittedPeaksPlot(group=spectrum.name).render(inputs)
             save_figure(ctx, figure, f"fitted_peaks_{safe_stem(spectrum.name)}")
-        manifest = render_plots(ctx, inputs)
+        manifest = render_plots(ctx, inputs, plots)
         metrics = {
             "n_spectra_characterized": float(len(result.spectra)),
             "n_peaks": float(len(table)),

@@ -15,7 +15,7 @@ pie charts), peak characterization (``peaks``), discriminating regions (``discri
 table (``bands``). A figure whose inputs the run cannot provide is skipped with its reason in
 ``figures/figures.json`` (metric ``n_figures_skipped``); a mistake in a plot's config is an error.
 
-The helpers here (:func:`prepare_inputs`, :func:`render_plots`) are shared by ``raman_peaks`` and
+The helpers here (:func:`build_plots`, :func:`prepare_inputs`, :func:`render_plots`) are shared by ``raman_peaks`` and
 ``raman_discriminate``.
 """
 
@@ -33,7 +33,7 @@ from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
 from sensorbot.spectra.classification import Selection, build_pipeline, evaluate, preprocess_once
 from sensorbot.spectra.model import SpectralSet
-from sensorbot.spectra.plots.base import GroupColors, PlotInputs, PlotSkipped, save_figure
+from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped, save_figure
 
 log = logging.getLogger(__name__)
 
@@ -118,28 +118,31 @@ def _regions(ctx: RunContext, processed: SpectralSet) -> Any:
         raise PlotSkipped(str(exc)) from None
 
 
-def render_plots(ctx: RunContext, inputs: PlotInputs, key: str = "plot") -> dict[str, Any]:
-    """Build, render and log every figure of the config node ``key``; returns the manifest (also logged)."""
+def build_plots(ctx: RunContext, key: str = "plot") -> dict[str, Plot]:
+    """Build every plot component of the config node ``key`` (figure name → plot config); ``None`` entries are
+    dropped. Called before any data is loaded, so a mistake in a plot's config fails the run at once."""
     node = ctx.node(key) if has_node(ctx, key) else {}
     if not isinstance(node, Mapping):
         raise ConfigError(
             f"{key} (in {ctx.source_of(key)}): expected a mapping of figure names to plot configs "
             f"({{group_means: {{name: group_means}}, ...}}), got {type(node).__name__}"
         )
+    return {str(stem): ctx.build_node("plot", spec, where=f"{key}.{stem}") for stem, spec in node.items() if spec}
+
+
+def render_plots(ctx: RunContext, inputs: PlotInputs, plots: Mapping[str, Plot]) -> dict[str, Any]:
+    """Render and log every plot; returns the manifest (figures, skipped with reasons, colours), also logged."""
     figures: dict[str, list[str]] = {}
     skipped: dict[str, str] = {}
-    for stem, spec in node.items():
-        if spec is None:
-            continue
-        plot = ctx.build_node("plot", spec, where=f"{key}.{stem}")
+    for stem, plot in plots.items():
         try:
             figure = plot.render(inputs)
         except PlotSkipped as exc:
-            skipped[str(stem)] = str(exc)
+            skipped[stem] = str(exc)
             log.warning("figure %s skipped: %s", stem, exc)
             continue
         paths = save_figure(ctx, figure, safe_stem(stem))
-        figures[str(stem)] = [str(p.relative_to(ctx.output_dir)) for p in paths]
+        figures[stem] = [str(p.relative_to(ctx.output_dir)) for p in paths]
     manifest = {"figures": figures, "skipped": skipped, "colors": inputs.colors.as_dict()}
     ctx.log_json(manifest, "figures/figures.json")
     log.info("%d figures logged, %d skipped", len(figures), len(skipped))
@@ -175,9 +178,10 @@ class RamanPlots(Experiment):
         return Selection(self.select or {}, self.exclude or {}, self.label_key, self.relabel or {}, self.resample)
 
     def run(self, ctx: RunContext) -> dict[str, float]:
+        plots = build_plots(ctx)
         data = self.selection().apply(ctx.build("dataset").load())
         inputs, failures = prepare_inputs(ctx, data, self.colors)
-        manifest = render_plots(ctx, inputs)
+        manifest = render_plots(ctx, inputs, plots)
         return {
             "n_figures": float(len(manifest["figures"])),
             "n_figures_skipped": float(len(manifest["skipped"])),

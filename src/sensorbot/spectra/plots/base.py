@@ -147,6 +147,8 @@ def finite_rows(data: SpectralSet) -> np.ndarray:
 def save_figure(ctx: Any, figure: Figure, stem: str) -> list[Path]:
     """Log ``figure`` as ``figures/<stem>.png`` (run directory and MLflow) and ``figures/<stem>.svg``."""
     png = ctx.log_figure(figure, f"{stem}.png")
+    # The PNG draw already laid the figure out; keeping those positions makes the SVG the same picture, faster.
+    figure.set_layout_engine("none")
     svg = ctx.artifact_path(f"figures/{stem}.svg")
     figure.savefig(svg, bbox_inches="tight")
     ctx.log_artifact(svg, "figures")
