@@ -3,7 +3,9 @@
 Joints stream from the MicroScribe emulator (a separate process on a pty) through our driver; each
 sample goes through forward kinematics of the MicroScribe model (seed Table 4.1/5.9) and the probe
 offset (Eq. 4.3) and is sent as a TRANSFORM. A pyigtl client in this process records every message
-it receives. The same pipeline is then run with pyigtl's own server as the sender (the peer).
+it receives; it runs in its own process, as 3D Slicer would (in this process it would compete for the
+GIL and measure that instead). The same pipeline is then run with pyigtl's own server as the sender
+(the peer).
 
 Latency is from the moment the driver returned the joint sample to the client's receipt of the
 message (both ``time.time()`` on one machine). Goal (issue 8): ≥ 500 poses/s, p99 ≤ 5 ms.
@@ -15,6 +17,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import subprocess
+import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -53,6 +58,17 @@ class RecordingClient(pyigtl.OpenIGTLinkClient):
         return got
 
 
+def client_main(port: int, out: str) -> None:
+    """The receiving process: record every message until standard input closes, then save arrivals."""
+    import sys
+
+    client = RecordingClient("127.0.0.1", port)
+    sys.stdin.read()
+    client.stop()
+    with client.lock:
+        np.save(out, np.array(client.arrivals).reshape(-1, 2))
+
+
 def run(sender: str, seconds: float, rate_hz: float, emulator_url: str, tracker: ProbeTracker) -> dict[str, float]:
     port = 18950 if sender == "pyigtl" else 0
     if sender == "sensorbot":
@@ -60,7 +76,10 @@ def run(sender: str, seconds: float, rate_hz: float, emulator_url: str, tracker:
         port = server.port
     else:
         server = pyigtl.OpenIGTLinkServer(port=port, local_server=True)
-    client = RecordingClient("127.0.0.1", port)
+    out = Path(tempfile.mkdtemp()) / "arrivals.npy"
+    client = subprocess.Popen(
+        [sys.executable, __file__, "--client", str(port), str(out)], stdin=subprocess.PIPE, cwd=ROOT
+    )
     deadline = time.monotonic() + 5
     while not (server.n_clients if sender == "sensorbot" else server.is_connected()):
         if time.monotonic() > deadline:
@@ -85,10 +104,9 @@ def run(sender: str, seconds: float, rate_hz: float, emulator_url: str, tracker:
         time.sleep(0.3)
     finally:
         arm.close()
-        client.stop()
+        client.communicate(timeout=30)
         server.stop()
-    with client.lock:
-        arrivals = np.array(client.arrivals)
+    arrivals = np.load(out)
     latency_ms = (arrivals[:, 0] - arrivals[:, 1]) * 1e3 if len(arrivals) else np.array([np.nan])
     return {
         "sent_per_s": sent / elapsed,
@@ -103,7 +121,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="emulated arm stream rate")
+    parser.add_argument("--client", nargs=2, metavar=("PORT", "OUT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.client:
+        client_main(int(args.client[0]), args.client[1])
+        return
     logging.basicConfig(level=logging.WARNING)
     robot_node = yaml.safe_load((ROOT / "conf/robot/microscribe_g2x.yaml").read_text())
     tracker = ProbeTracker(build(ROBOT_MODEL, robot_node).robot)

@@ -192,6 +192,10 @@ class SerialLink:
     def consume(self, n: int) -> None:
         del self._pending[:n]
 
+    def unread(self, data: bytes) -> None:
+        """Put bytes back in front of the input (a reader that read past a message boundary)."""
+        self._pending[:0] = data
+
     def discard_input(self) -> None:
         """Drop buffered input (after a protocol error, before resending a command)."""
         self.stats.discarded_bytes += len(self._pending)

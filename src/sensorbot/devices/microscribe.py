@@ -332,19 +332,13 @@ class MicroScribeArm:
             if byte != PACKET:
                 self.link.stats.discarded_bytes += 1
                 continue
-            data = bytearray()
-            while len(data) < PACKET_DATA_BYTES:
-                b = self.link.read_exact(1)[0]
-                if b & 0x80:
-                    # A new message started inside this packet: it was truncated; restart from here.
-                    self.resyncs += 1
-                    self.dropped_packets += 1
-                    if b != PACKET:
-                        break
-                    data.clear()
-                    continue
-                data.append(b)
-            if len(data) < PACKET_DATA_BYTES:
+            data = self.link.read_exact(PACKET_DATA_BYTES)
+            cut = next((i for i, b in enumerate(data) if b & 0x80), None)
+            if cut is not None:
+                # A new message started inside this packet: it was truncated; resume from there.
+                self.resyncs += 1
+                self.dropped_packets += 1
+                self.link.unread(data[cut:])
                 continue
             try:
                 return decode_packet_data(bytes(data))
