@@ -113,6 +113,8 @@ def _as_spectra(
     wavenumbers: np.ndarray | Sequence[np.ndarray], intensities: np.ndarray | Sequence[np.ndarray]
 ) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
     """Group the inputs by axis: the distinct axes, a 2-D block for each, and the group of every input."""
+    if isinstance(wavenumbers, np.ndarray) and wavenumbers.size == 0 or len(wavenumbers) == 0:
+        raise ValueError("no spectra to resample")
     if isinstance(wavenumbers, np.ndarray) and wavenumbers.ndim == 1 and np.ndim(wavenumbers[0]) == 0:
         X = np.asarray(intensities, dtype=np.float64)
         X = X[None, :] if X.ndim == 1 else X
