@@ -135,7 +135,8 @@ def test_done_raman_discriminate_mouse_colon_in_mlflow(sensorbot_app, shared_dat
     assert result.returncode == 0, result.output[-3000:]
     artifacts = {Path(a.path).name for a in result.client().list_artifacts(result.run_id, "figures")}
     assert {"discriminating_regions.png", "group_means.png", "mean_difference.png"} <= artifacts
-    assert result.metrics["n_spectra_group_a"] == 397 and result.metrics["n_spectra_group_b"] == 259
+    # the two labels after relabelling, in sorted order: abnormal (adenoma 196 + carcinoma 63) = 0, normal = 1
+    assert result.metrics["n_spectra_group_a"] == 259 and result.metrics["n_spectra_group_b"] == 397
     assert result.metrics["n_regions"] >= 1 and result.metrics["n_significant_peaks"] >= 1
     table = pd.read_csv(result.output_dir / "significant_peaks.tsv", sep="\t", keep_default_na=False)
     # the phenylalanine ring band (~1004 cm^-1) is among the discriminating peaks of the tissue

@@ -104,8 +104,8 @@ class SpectraPlot(Plot):
                             lw=1.0,
                             ls="--",
                             alpha=0.9,
-                            label="background (dashed)" if k == 0 else None,
                         )
+                    ax.plot([], [], color="0.3", lw=1.0, ls="--", label="estimated background")
             ax.set_xlabel(WAVENUMBER_LABEL)
             ax.set_ylabel(f"{INTENSITY_LABEL}, {panel}")
             ax.legend(fontsize="small", ncols=2 if len(groups) > 6 else 1, loc="upper right")
