@@ -28,10 +28,12 @@ def effective_parameters_by_perturbation(
     length_perturbation: float,
     angle_perturbation: float,
     change_tolerance: float,
+    change_floor: float = 0.0,
 ) -> np.ndarray:
     """Mask of parameters whose large perturbation changes the mean deviation (§5.4.4.2 steps 1–7).
 
-    ``change_tolerance`` is relative to the unperturbed mean deviation (a float comparison needs one).
+    A change counts when it exceeds ``change_tolerance`` × the unperturbed mean deviation and the
+    absolute ``change_floor`` (float rounding of a 1000 m perturbation is ~1e-13 m).
     """
     params = robot.parameters.ravel()
     base = mean_deviation(robot, data, params)
@@ -41,7 +43,7 @@ def effective_parameters_by_perturbation(
     for k in np.flatnonzero(candidates):
         trial = params.copy()
         trial[k] += length_perturbation if lengths[k] else angle_perturbation
-        effective[k] = abs(mean_deviation(robot, data, trial) - base) > change_tolerance * scale
+        effective[k] = abs(mean_deviation(robot, data, trial) - base) > max(change_tolerance * scale, change_floor)
     return effective
 
 

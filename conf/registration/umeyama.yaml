@@ -1,0 +1,2 @@
+# Closed-form least-squares similarity (Umeyama 1991): rotation, translation and scale.
+name: umeyama

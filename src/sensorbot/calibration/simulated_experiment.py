@@ -1,0 +1,258 @@
+"""The seed's ideal and noisy simulation experiments (§5.6.3–5.6.4), shared by both experiments.
+
+Protocol: fixed points and configurations per point from Table 5.5 (by robot), found by inverse
+kinematics on the true model; seven random registration configurations; uniform joint noise on the
+calibration and registration readings (noisy experiment only); calibration of the perturbed model;
+registration of the calibrated model with the registration points; evaluation on 1,000 random
+noise-free configurations (Eq. 5.19–5.20, means with 95 % confidence intervals). The *floor* is the
+true model registered with the same noisy registration points and evaluated the same way: what a
+perfect calibration would score under this protocol.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sensorbot.calibration.evaluation import pose_errors
+from sensorbot.calibration.fixed_point import CalibrationResult, FixedPointData
+from sensorbot.calibration.registration import Similarity, check_registration_points
+from sensorbot.calibration.simulation import add_joint_noise, fixed_point_protocol
+from sensorbot.kinematics.dh import PARAMETER_FIELDS, DHRobot
+from sensorbot.kinematics.robot_model import robot_to_yaml
+from sensorbot.registry import ConfigError
+
+if TYPE_CHECKING:  # the experiments package imports this module; no runtime import back
+    from sensorbot.experiments.base import RunContext
+
+log = logging.getLogger(__name__)
+
+# Seed Table 5.5: fixed points × configurations per point.
+SEED_PROTOCOLS: dict[str, dict[str, int]] = {
+    "aesop1000": {"fixed_points": 5, "configurations_per_point": 15},
+    "microscribe_g2x": {"fixed_points": 5, "configurations_per_point": 15},
+    "puma560": {"fixed_points": 8, "configurations_per_point": 4},
+    "stanford_arm": {"fixed_points": 6, "configurations_per_point": 12},
+}
+
+
+def check_same_structure(true_robot: DHRobot, initial: DHRobot, where: str) -> None:
+    if (true_robot.convention, true_robot.joint_types, true_robot.n_links) != (
+        initial.convention,
+        initial.joint_types,
+        initial.n_links,
+    ):
+        raise ConfigError(
+            f"{where}: the initial model ({initial.name}: {initial.convention}, {initial.n_links} rows, joints "
+            f"{initial.joint_types}) does not have the structure of the true model ({true_robot.name}: "
+            f"{true_robot.convention}, {true_robot.n_links} rows, joints {true_robot.joint_types})"
+        )
+
+
+def dh_table(models: dict[str, DHRobot]) -> str:
+    """Tab-separated DH tables side by side (the layout of seed Tables 5.6–5.27), mm and rad."""
+    header = ["row", "type"] + [f"{label}.{f}" for label in models for f in PARAMETER_FIELDS]
+    first = next(iter(models.values()))
+    lines = ["\t".join(header)]
+    for i, link in enumerate(first.links):
+        cells = [str(i + first.first_index), link.joint_type]
+        for model in models.values():
+            cells += [f"{v:.6f}" for v in model.links[i].parameters]
+        lines.append("\t".join(cells))
+    return "\n".join(lines) + "\n"
+
+
+def log_calibration_artifacts(ctx: RunContext, result: CalibrationResult, initial: DHRobot, extra: dict) -> None:
+    """Calibrated model (a robot YAML), the effective-parameter list and the DH table."""
+    label = f"{initial.name} calibrated ({ctx.choices.get('calibration', 'calibration')})"
+    ctx.log_text(robot_to_yaml(result.robot, label), "calibrated_robot.yaml")
+    ctx.log_json({**result.summary(), **extra}, "calibration.json")
+
+
+def error_histogram(ctx: RunContext, series: dict[str, np.ndarray], name: str, unit: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for label, values in series.items():
+        ax.hist(values, bins=40, alpha=0.55, label=f"{label} (mean {np.mean(values):.3g} {unit})")
+    ax.set_xlabel(f"error ({unit})")
+    ax.set_ylabel("configurations")
+    ax.legend(fontsize=8)
+    ctx.log_figure(fig, name)
+    plt.close(fig)
+
+
+class SimulatedCalibration:
+    """Ideal (no noise) or noisy simulation of fixed-point calibration and registration.
+
+    The registered experiments (``calibration_ideal``, ``calibration_noisy``) combine this with
+    :class:`sensorbot.experiments.base.Experiment`.
+    """
+
+    def __init__(
+        self,
+        revolute_noise_rad: float = 1e-3,
+        prismatic_noise_mm: float = 1.0,
+        protocols: dict[str, dict[str, int]] | None = None,
+        fixed_points: int | None = None,
+        configurations_per_point: int | None = None,
+        fixed_points_mm: list[list[float]] | None = None,
+        n_registration_points: int = 7,
+        n_evaluation_configurations: int = 1000,
+        min_separation_mm: float = 10.0,
+        confidence: float = 0.95,
+    ) -> None:
+        if revolute_noise_rad < 0 or prismatic_noise_mm < 0:
+            raise ValueError("joint noise half-widths must be ≥ 0")
+        if n_registration_points < 3:
+            raise ValueError(
+                f"n_registration_points: {n_registration_points}; the registration needs at least three points"
+            )
+        if n_evaluation_configurations < 2:
+            raise ValueError("n_evaluation_configurations: need at least 2 for a confidence interval")
+        self.revolute_noise_rad = revolute_noise_rad
+        self.prismatic_noise_mm = prismatic_noise_mm
+        self.protocols = protocols
+        self.fixed_points = fixed_points
+        self.configurations_per_point = configurations_per_point
+        self.fixed_points_mm = fixed_points_mm
+        self.n_registration_points = n_registration_points
+        self.n_evaluation_configurations = n_evaluation_configurations
+        self.min_separation_mm = min_separation_mm
+        self.confidence = confidence
+
+    def protocol(self, robot_choice: str | None) -> tuple[int, int]:
+        table = {**SEED_PROTOCOLS, **(self.protocols or {})}
+        entry = table.get(robot_choice or "", {})
+        points = self.fixed_points or entry.get("fixed_points")
+        per_point = self.configurations_per_point or entry.get("configurations_per_point")
+        if self.fixed_points_mm is not None:
+            points = len(self.fixed_points_mm)
+        if not points or not per_point:
+            raise ConfigError(
+                f"task: no protocol for robot {robot_choice!r}; give task.fixed_points and "
+                f"task.configurations_per_point (seed Table 5.5 covers {', '.join(SEED_PROTOCOLS)})"
+            )
+        return int(points), int(per_point)
+
+    def run(self, ctx: RunContext) -> dict[str, float]:
+        true_robot = ctx.build("robot_model", "robot").robot
+        initial = ctx.build("robot_model", "initial_robot").robot
+        check_same_structure(true_robot, initial, describe(ctx, "initial_robot"))
+        calibrator = ctx.build("calibration")
+        registration = ctx.build("registration")
+        n_points, per_point = self.protocol(ctx.choices.get("robot"))
+        n_configurations = n_points * per_point
+        if 3 * n_configurations < 4 * true_robot.n_links:
+            raise ConfigError(
+                f"{describe(ctx, 'task')}: too few configurations for the unknowns: 3·{n_configurations} < "
+                f"4·{true_robot.n_links} (seed Eq. 5.8: 3·n_configurations ≥ 4·n_joints)"
+            )
+        geometry, reg_rng, eval_rng, noise_rng = ctx.rng(0), ctx.rng(1), ctx.rng(2), ctx.rng(3)
+        try:
+            points, clean = fixed_point_protocol(
+                true_robot,
+                geometry,
+                n_points,
+                per_point,
+                points_mm=None if self.fixed_points_mm is None else np.array(self.fixed_points_mm),
+                min_separation_mm=self.min_separation_mm,
+            )
+        except ValueError as exc:
+            raise ConfigError(f"{describe(ctx, 'task')}: {exc}") from exc
+        q_reg = true_robot.random_configurations(reg_rng, self.n_registration_points)
+        q_eval = true_robot.random_configurations(eval_rng, self.n_evaluation_configurations)
+        target = true_robot.positions(q_reg)
+        check_registration_points(target, target)
+        data = FixedPointData(
+            q=add_joint_noise(true_robot, clean.q, noise_rng, self.revolute_noise_rad, self.prismatic_noise_mm),
+            point=clean.point,
+        )
+        q_reg_read = add_joint_noise(true_robot, q_reg, noise_rng, self.revolute_noise_rad, self.prismatic_noise_mm)
+
+        start = time.perf_counter()
+        result = calibrator.calibrate(initial, data)
+        seconds = time.perf_counter() - start
+        reg = registration.register(result.robot.positions(q_reg_read), target)
+        floor_reg = registration.register(true_robot.positions(q_reg_read), target)
+
+        before = pose_errors(true_robot, initial, q_eval, None)
+        after = pose_errors(true_robot, result.robot, q_eval, reg)
+        floor = pose_errors(true_robot, true_robot, q_eval, floor_reg)
+        metrics: dict[str, float] = {}
+        metrics.update(after.summary("", self.confidence))
+        metrics.update(before.summary("initial_", self.confidence))
+        metrics.update(floor.summary("floor_", self.confidence))
+        metrics["position_error_ratio_to_floor"] = (
+            metrics["mean_position_error_mm"] / metrics["floor_mean_position_error_mm"]
+            if metrics["floor_mean_position_error_mm"] > 0
+            else float("nan")
+        )
+        metrics["calibration_seconds"] = seconds
+        metrics["n_calibrated_parameters"] = float(len(result.calibrated))
+        metrics["calibration_mean_deviation_before_mm"] = result.mean_deviation_before_mm
+        metrics["calibration_mean_deviation_after_mm"] = result.mean_deviation_after_mm
+        metrics["n_objective_evaluations"] = float(result.n_evaluations)
+        if result.condition_number is not None:
+            metrics["identification_condition_number"] = result.condition_number
+        metrics.update({f"registration_{k}": v for k, v in reg.parameters().items()})
+
+        log_calibration_artifacts(
+            ctx, result, initial, {"fixed_points_mm": points, "n_configurations": n_configurations}
+        )
+        ctx.log_json({"calibrated": reg.parameters(), "floor": floor_reg.parameters()}, "registration.json")
+        ctx.log_text(
+            dh_table({"true": true_robot, "initial": initial, "calibrated": result.robot}), "dh_parameters.tsv"
+        )
+        ctx.log_text(error_table(metrics), "errors.tsv")
+        error_histogram(
+            ctx,
+            {"calibrated": after.position_mm, "floor (true model)": floor.position_mm},
+            "position_errors.png",
+            "mm",
+        )
+        error_histogram(
+            ctx,
+            {"initial": before.orientation_rad, "calibrated": after.orientation_rad},
+            "orientation_errors.png",
+            "rad",
+        )
+        log.info(
+            "%s: mean position error %.3f mm (floor %.3f mm, ratio %.2f), initial %.1f mm",
+            true_robot.name,
+            metrics["mean_position_error_mm"],
+            metrics["floor_mean_position_error_mm"],
+            metrics["position_error_ratio_to_floor"],
+            metrics["initial_mean_position_error_mm"],
+        )
+        return metrics
+
+
+def error_table(metrics: dict[str, Any]) -> str:
+    """Seed Tables 5.8/5.20 layout: model, mean position error ± CI, mean orientation error ± CI."""
+    rows = [
+        ("initial (perturbed)", "initial_"),
+        ("calibrated + registered", ""),
+        ("floor (true + registered)", "floor_"),
+    ]
+    lines = ["model\tmean_position_error_mm\tci95_mm\tmean_orientation_error_rad\tci95_rad"]
+    for label, p in rows:
+        lines.append(
+            f"{label}\t{metrics[f'{p}mean_position_error_mm']:.3f}\t{metrics[f'{p}mean_position_error_ci95_mm']:.3f}"
+            f"\t{metrics[f'{p}mean_orientation_error_rad']:.4f}\t{metrics[f'{p}mean_orientation_error_ci95_rad']:.4f}"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def describe(ctx: RunContext, key: str) -> str:
+    source = ctx.source_of(key)
+    return f"{key} (in {source})" if source else key
+
+
+__all__ = ["SimulatedCalibration", "Similarity", "dh_table", "log_calibration_artifacts"]
