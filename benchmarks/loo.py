@@ -4,8 +4,9 @@ Runs sensorbot's leave-one-out (Gram-matrix fold PCA, batched MLP) and, in the s
 straightforward peers: scikit-learn's ``cross_val_predict(Pipeline(PCA(0.95), LDA | SVC), cv=LeaveOneOut())``
 and, for the MLP, a per-fold loop (a fresh PCA and the same network trained for the same epochs per
 fold). Prints wall times, the seed's times (Pentium D, 2013: LDA 7.5 s, ANN 85.8 s, SVM 134.7 s)
-and the ratios. Synthetic spectra: 12 Gaussian bands with group-dependent weights plus noise (PCA
-at 95 % keeps about as many components as the seed's seven). Not a test; nothing is asserted.
+and the ratios. Synthetic spectra: 12 Gaussian bands with group-dependent weights plus noise; the
+groups overlap (LDA about 0.9 accurate, like the seed's Table 3.2) and PCA at 95 % keeps about as
+many components as the seed's seven. Not a test; nothing is asserted.
 
     .venv/bin/python benchmarks/loo.py [--repeats 3] [--skip-loop]
 """
@@ -38,7 +39,7 @@ def seed_like_spectra(seed: int = 0) -> SpectralSet:
     bands = np.exp(-(((axis[None, :] - rng.uniform(650, 1750, (12, 1))) / 10.0) ** 2))
     labels = np.repeat(np.array(["A", "B", "C"]), [30, 31, 32])
     means = rng.normal(0, 1, (3, 12))
-    weights = means[np.searchsorted(["A", "B", "C"], labels)] + rng.normal(0, 0.7, (93, 12))
+    weights = means[np.searchsorted(["A", "B", "C"], labels)] + rng.normal(0, 1.0, (93, 12))
     X = weights @ bands + rng.normal(0, 0.02, (93, 1310))
     return SpectralSet(axis, X, labels)
 

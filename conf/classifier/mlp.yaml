@@ -7,7 +7,7 @@ output: sigmoid       # sigmoid (one logistic unit per class) | softmax
 optimizer: adam       # adam | sgd (with momentum)
 epochs: 500
 learning_rate: 0.01
-weight_decay: 0.0
+weight_decay: 0.01    # mild L2 (the seed gives none): small training sets generalise better across instruments
 momentum: 0.9
 standardize: true
 seed: 0

@@ -7,6 +7,10 @@ defaults:
   - override /evaluator: rampp_water
   - _self_
 
+# RaMPP spectra are already processed (scaled 0..1); standard normal variate evens out the sea-water spectra.
+preprocess:
+  steps:
+    - name: snv
 task:
   resample:           # the spectra share one axis; crop the unused ends (cm^-1)
     start: 200.0
