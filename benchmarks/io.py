@@ -177,12 +177,13 @@ def bench_library(n: int, points: int, repeat: int) -> None:
             peer_import(Path(tmp) / f"peer{next(counter)}.db", axis, X, rows)
 
         ours_t, library = best(ours_import, repeat, key="import")
-        peer_t, _ = best(peer_import_once, repeat)
+        peer_t, _ = best(peer_import_once, repeat, key="peer_import")
         line(
             f"import {n} x {points} into SQLite",
             ours_t,
             peer_t,
-            f"{n / ours_t:,.0f} spectra/s (goal >= 5,000); ours CPU {CPU['import']:.2f} s",
+            f"{n / ours_t:,.0f} spectra/s (goal >= 5,000); CPU ours {CPU['import']:.2f} s, "
+            f"peer {CPU['peer_import']:.2f} s ({n / CPU['import']:,.0f} spectra per CPU second)",
         )
 
         ours_q, found = best(lambda: library.query(where), repeat)
