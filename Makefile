@@ -4,7 +4,10 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.sensorbot-installed
 
-.PHONY: setup system-deps run test lint ui
+RAY_VENV := .venv-ray
+RAY_STAMP := $(RAY_VENV)/.sensorbot-installed
+
+.PHONY: setup setup-ray system-deps run test lint ui
 
 # Services the test suite starts (PostgreSQL for the tracking-server and library tests, Chromium for the
 # MLflow UI test). Installed from Debian's packages when missing and we are root; otherwise those tests skip.
@@ -28,10 +31,19 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP)
 
+# The Ray launcher lives in its own environment: it pins cloudpickle<3, which joblib>=1.6 refuses.
+$(RAY_STAMP): pyproject.toml constraints.txt constraints-ray.txt
+	test -x $(RAY_VENV)/bin/python || $(PYTHON) -m venv $(RAY_VENV)
+	$(RAY_VENV)/bin/python -m pip install -q --upgrade pip
+	$(RAY_VENV)/bin/python -m pip install -q -c constraints-ray.txt -e ".[test,ray]"
+	touch $(RAY_STAMP)
+
+setup-ray: $(RAY_STAMP)
+
 run: setup
 	$(BIN)/sensorbot
 
-test: setup system-deps
+test: setup setup-ray system-deps
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/pytest -q -p no:cacheprovider
 

@@ -51,13 +51,15 @@ def store_runs(uri: str) -> list[Any]:
     return sorted(runs, key=lambda r: r.info.start_time)
 
 
-def run_app(root: Path, *overrides: str, multirun: bool = False, timeout: float = 600) -> AppResult:
+def run_app(
+    root: Path, *overrides: str, multirun: bool = False, timeout: float = 600, python: str = sys.executable
+) -> AppResult:
     """Run ``python -m sensorbot.app`` with its store under ``root``; returns the result."""
     out = root / ("multirun" if multirun else "out")
     defaults = [f"tracking.root={root / 'runs'}", f"hydra.run.dir={out}", f"hydra.sweep.dir={out}"]
     given = {o.split("=", 1)[0] for o in overrides}
     args = [
-        sys.executable,
+        python,
         "-m",
         "sensorbot.app",
         *(["-m"] if multirun else []),

@@ -1,0 +1,56 @@
+"""Sweep launchers side by side: a 12-job sweep with Hydra's basic launcher and with the joblib launcher
+(2 workers), in one run of this script; prints both wall times and the speed-up (goal: joblib >= 1.6x).
+
+    .venv/bin/python benchmarks/sweep.py [--jobs 12] [extra overrides ...]
+
+Each job is a short real experiment (default: the raman_baseline slice with an SVM on a 0.5 cm^-1 axis),
+seeded 1..N. BLAS is pinned to one thread per process for both launchers, so the comparison is
+between running jobs one after another and two at a time, not between thread pools.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_JOB = ["experiment=raman_baseline", "classifier=svm", "task.step=0.5"]
+
+
+def sweep(launcher: list[str], jobs: int, extra: list[str], root: Path) -> float:
+    seeds = ",".join(str(i) for i in range(1, jobs + 1))
+    command = [
+        sys.executable, "-m", "sensorbot.app", "-m", *launcher, *extra, f"seed={seeds}",
+        f"tracking.root={root / 'runs'}", f"hydra.sweep.dir={root / 'multirun'}",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    start = time.perf_counter()
+    proc = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise SystemExit(f"sweep failed ({' '.join(launcher) or 'basic'}):\n{proc.stdout[-3000:]}{proc.stderr[-3000:]}")
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--jobs", type=int, default=12)
+    parser.add_argument("overrides", nargs="*", default=DEFAULT_JOB)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        basic = sweep([], args.jobs, args.overrides, Path(tmp) / "basic")
+        joblib = sweep(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"], args.jobs, args.overrides,
+                       Path(tmp) / "joblib")  # fmt: skip
+    print(f"sweep of {args.jobs} jobs ({' '.join(args.overrides)}) on {os.cpu_count()} cores")
+    print(f"basic launcher:            {basic:7.1f} s")
+    print(f"joblib launcher, 2 workers: {joblib:6.1f} s")
+    print(f"speed-up joblib/basic:     {basic / joblib:7.2f}x  (goal >= 1.6x)")
+
+
+if __name__ == "__main__":
+    main()
