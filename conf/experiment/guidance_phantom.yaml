@@ -10,12 +10,19 @@ defaults:
   - /dataset: rampp
   - /feature: pca
   - /classifier: lda
+  - /device@devices.robot: aesop        # driver settings; the url is the emulator's
+  - /device@devices.spectrometer: verax
+  - /device@devices.tracker: polaris
   - _self_
 
 # Preprocessing of the in-run classifier (the acquired spectra are raw dark-corrected counts).
 preprocess:
   steps:
     - name: normalize_minmax
+
+devices:
+  spectrometer:
+    integration_time_us: 50000  # us
 
 task:
   name: guidance_phantom
@@ -29,7 +36,6 @@ task:
   velocity_limits: [200.0, 3.0, 3.0, 3.0, 3.0, 3.0]  # emulated AESOP joint speeds, mm/s and rad/s
   settle_s: 0.05                # hold after reaching a target before acquiring, s
   still_tolerance_mm: 0.2       # probe motion allowed during an acquisition, mm
-  integration_time_us: 50000    # spectrometer integration time, us
   touch_noise_mm: 0.1           # RMS error of touching a fiducial, mm
   material_tolerance_mm: 0.5    # a tip this close to an object's surface touches it, mm
   min_signal_counts: 200.0      # dark-corrected peak below this = nothing in front of the probe

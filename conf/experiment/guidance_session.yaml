@@ -11,11 +11,19 @@ defaults:
   - /dataset: rampp
   - /feature: pca
   - /classifier: lda
+  - /device@devices.arm: microscribe    # driver settings; the url is the emulator's
+  - /device@devices.spectrometer: verax
   - _self_
 
 preprocess:
   steps:
     - name: normalize_minmax
+
+devices:
+  arm:
+    timeout_s: 0.2              # per packet: a lost arm is noticed quickly
+  spectrometer:
+    integration_time_us: 50000  # us
 
 task:
   name: guidance_session
@@ -33,7 +41,6 @@ task:
   still_tolerance_mm: 0.5
   stale_after_s: 0.5            # no arm sample for this long: probe reported lost (STATUS)
   stream_rate_hz: 200.0         # emulated arm packet rate
-  integration_time_us: 50000
   material_tolerance_mm: 0.5
   min_signal_counts: 200.0
   igtl_port: 18944

@@ -56,6 +56,22 @@ def _pose(node: dict[str, Any] | None, where: str) -> np.ndarray:
         raise ConfigError(f"{where}: expected {{xyz: [x, y, z] mm, euler_zyz: [a, b, c] rad}}, got {node!r}") from exc
 
 
+def emulated_driver(ctx: RunContext, key: str, url: str) -> Any:
+    """The driver configured at ``key`` (``conf/device/*.yaml``), connected to an emulator at ``url``.
+
+    These experiments simulate the world (what the probe touches, where the tools are), which only
+    emulators can follow, so a configured ``url`` is refused rather than silently ignored.
+    """
+    node = dict(ctx.node(key))
+    if node.get("url"):
+        raise ConfigError(
+            f"{key}.url: {node['url']!r} — this experiment drives emulated devices in a simulated world; "
+            f"leave url empty"
+        )
+    node["url"] = url
+    return ctx.build_node("device", node, where=key)
+
+
 def _quaternion(rotation: np.ndarray) -> list[float]:
     x, y, z, w = Rotation.from_matrix(rotation).as_quat()
     return [w, x, y, z]
@@ -77,7 +93,6 @@ class GuidancePhantom(Experiment):
         velocity_limits: list[float] | None = None,
         settle_s: float = 0.05,
         still_tolerance_mm: float = 0.2,
-        integration_time_us: int = 50_000,
         touch_noise_mm: float = 0.1,
         material_tolerance_mm: float = 0.5,
         min_signal_counts: float = 200.0,
@@ -95,7 +110,6 @@ class GuidancePhantom(Experiment):
         self.velocity_limits = velocity_limits
         self.settle_s = settle_s
         self.still_tolerance_mm = still_tolerance_mm
-        self.integration_time_us = integration_time_us
         self.touch_noise_mm = touch_noise_mm
         self.material_tolerance_mm = material_tolerance_mm
         self.min_signal_counts = min_signal_counts
@@ -129,9 +143,8 @@ class GuidancePhantom(Experiment):
         return model
 
     def run(self, ctx: RunContext) -> dict[str, float]:
-        from sensorbot.devices.aesop import AesopRobot
         from sensorbot.devices.emulator import EmulatorProcess
-        from sensorbot.devices.verax import VeraxSpectrometer, write_library
+        from sensorbot.devices.verax import write_library
 
         phantom_node = ctx.node("phantom")
         try:
@@ -173,8 +186,8 @@ class GuidancePhantom(Experiment):
             EmulatorProcess("verax", params=verax_params) as verax_emu,
             IgtlServer(port=self.igtl_port) as server,
         ):
-            robot = AesopRobot(url=aesop_emu.url)
-            spectrometer = VeraxSpectrometer(url=verax_emu.url, integration_time_us=self.integration_time_us)
+            robot = emulated_driver(ctx, "devices.robot", aesop_emu.url)
+            spectrometer = emulated_driver(ctx, "devices.spectrometer", verax_emu.url)
             robot.connect()
             spectrometer.connect()
             try:
@@ -343,7 +356,6 @@ class GuidancePhantom(Experiment):
         self, ctx: RunContext, phantom: Any, markers: list, publisher: Any, rng: np.random.Generator
     ) -> dict[str, float]:
         from sensorbot.devices.emulator import EmulatorProcess
-        from sensorbot.devices.polaris import PolarisTracker
         from sensorbot.guidance.ar_overlay import Camera, look_at, overlay_figure, project, render_frame
         from sensorbot.guidance.fiducial_registration import fit_fiducials, pivot_calibration
 
@@ -366,7 +378,7 @@ class GuidancePhantom(Experiment):
             return tool.read_frame().tools[1].matrix()
 
         with EmulatorProcess("polaris", params={"tools": [{"handle": 1}]}) as emu:
-            polaris = PolarisTracker(url=emu.url)
+            polaris = emulated_driver(ctx, "devices.tracker", emu.url)
             polaris.connect()
             try:
                 # Pivot calibration: rotate the camera about its tip resting in a divot.

@@ -30,7 +30,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.experiments.guidance_phantom import _pose
+from sensorbot.experiments.guidance_phantom import _pose, emulated_driver
 from sensorbot.guidance.scan_session import percentile_ms
 from sensorbot.registry import EXPERIMENT, ConfigError
 
@@ -57,7 +57,6 @@ class GuidanceSession(Experiment):
         still_tolerance_mm: float = 0.5,
         stale_after_s: float = 0.5,
         stream_rate_hz: float = 200.0,
-        integration_time_us: int = 50_000,
         material_tolerance_mm: float = 0.5,
         min_signal_counts: float = 200.0,
         igtl_port: int = 0,
@@ -81,7 +80,6 @@ class GuidanceSession(Experiment):
         self.still_tolerance_mm = still_tolerance_mm
         self.stale_after_s = stale_after_s
         self.stream_rate_hz = stream_rate_hz
-        self.integration_time_us = integration_time_us
         self.material_tolerance_mm = material_tolerance_mm
         self.min_signal_counts = min_signal_counts
         self.igtl_port = igtl_port
@@ -116,8 +114,7 @@ class GuidanceSession(Experiment):
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         from sensorbot.devices.emulator import EmulatorProcess
-        from sensorbot.devices.microscribe import MicroScribeArm
-        from sensorbot.devices.verax import VeraxSpectrometer, write_library
+        from sensorbot.devices.verax import write_library
         from sensorbot.experiments.guidance_phantom import GuidancePhantom
         from sensorbot.guidance.openigtlink import IgtlServer
         from sensorbot.guidance.phantom import Phantom
@@ -157,8 +154,8 @@ class GuidanceSession(Experiment):
             EmulatorProcess("microscribe", params=arm_params, faults=self.arm_faults, seed=ctx.seed) as arm_emu,
             IgtlServer(port=self.igtl_port) as server,
         ):
-            arm = MicroScribeArm(url=arm_emu.url, timeout_s=0.2)
-            spectrometer = VeraxSpectrometer(url=verax_emu.url, integration_time_us=self.integration_time_us)
+            arm = emulated_driver(ctx, "devices.arm", arm_emu.url)
+            spectrometer = emulated_driver(ctx, "devices.spectrometer", verax_emu.url)
             arm.connect()
             spectrometer.connect()
             try:
