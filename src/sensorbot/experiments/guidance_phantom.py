@@ -321,7 +321,7 @@ class GuidancePhantom(Experiment):
             "marker_position_error_max_mm": float(np.max(errors)) if errors else float("nan"),
             "registration_fre_rms_mm": fit.fre_rms_mm,
             "registration_fre_max_mm": float(fit.fre_per_fiducial_mm.max()),
-            "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets, fle_rms_mm=max(self.touch_noise_mm, 1e-9)))),
+            "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets))),  # FLE estimated from the FRE
             "tracking_rate_hz": readings / moving_s if moving_s else float("nan"),
             "tracking_latency_p50_ms": percentile_ms(pipeline.tracking_latency_s, 50),
             "tracking_latency_p99_ms": percentile_ms(pipeline.tracking_latency_s, 99),

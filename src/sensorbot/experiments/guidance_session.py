@@ -253,6 +253,8 @@ class GuidanceSession(Experiment):
             "marker_position_error_mean_mm": float(np.mean(errors)) if errors else float("nan"),
             "marker_position_error_max_mm": float(np.max(errors)) if errors else float("nan"),
             "registration_fre_rms_mm": fit.fre_rms_mm if fit is not None else float("nan"),
+            # Expected TRE at the scan targets, FLE estimated from the FRE (Fitzpatrick 1998).
+            "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets))) if fit is not None else float("nan"),
             "tracking_rate_hz": len(times) / elapsed,
             "tracking_latency_p50_ms": percentile_ms(pipeline.tracking_latency_s, 50),
             "tracking_latency_p99_ms": percentile_ms(pipeline.tracking_latency_s, 99),
