@@ -87,7 +87,7 @@ def method_agreement(table: pd.DataFrame) -> dict[str, float]:
     key = ["spectrum", "candidate_cm"]
     nm = table[table["method"] == "nelder_mead"].set_index(key)
     ls = table[table["method"] == "least_squares"].set_index(key)
-    both = nm.join(ls, lsuffix="_nm", rsuffix="_ls", how="inner")
+    both = nm.merge(ls, left_index=True, right_index=True, suffixes=("_nm", "_ls"))
     return {
         "max_centre_difference_cm": float(np.max(np.abs(both["centre_cm_nm"] - both["centre_cm_ls"]))),
         "max_width_difference_cm": float(np.max(np.abs(both["width_cm_nm"] - both["width_cm_ls"]))),
