@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import sys
+import traceback
 from pathlib import Path
 from typing import Any
 
@@ -116,13 +117,13 @@ def _hydra_main(cfg: DictConfig) -> Any:
             raise ExperimentFailed(message) from exc
         raise SystemExit(1) from exc
     except Exception as exc:
-        log.error(
-            "sensorbot: experiment %s failed: %s: %s",
-            cfg.get("task", {}).get("name"),
-            type(exc).__name__,
-            exc,
-        )
-        raise
+        trace = Path(HydraConfig.get().runtime.output_dir) / "error.txt"
+        trace.write_text(traceback.format_exc())
+        message = f"sensorbot: experiment {cfg.get('task', {}).get('name')} failed: {type(exc).__name__}: {exc}"
+        log.error("%s (traceback in %s)", message, trace)
+        if multirun:
+            raise
+        raise SystemExit(1) from exc
 
 
 def main() -> None:

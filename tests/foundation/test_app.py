@@ -108,6 +108,7 @@ def test_a_sweep_with_a_failing_job_marks_that_child_and_the_parent_failed(senso
         (["classifier.solver=5"], "classifier (in conf/classifier/lda.yaml).solver: 5 is not a valid"),
         (["tracking.root=/proc/sensorbot-not-writable"], "tracking.root: cannot create the tracking folder"),
         (["dataset.path=/nonexistent/rampp"], "/nonexistent/rampp"),
+        (["task.step=-1.0"], "experiment raman_baseline failed: ValueError: step must be > 0 cm^-1, got -1.0"),
         (["tracking.uri=http://127.0.0.1:9"], "cannot reach the MLflow tracking server at http://127.0.0.1:9"),
     ],
 )
