@@ -4,8 +4,8 @@ name: similarity_nm
 initial_step_mm: 10.0
 initial_step_rad: 0.1
 initial_step_scale: 0.01
-xatol: 1.0e-12
-fatol: 1.0e-13
+xatol: 1.0e-10
+fatol: 1.0e-12
 max_iterations: 20000
 max_restarts: 30
-restart_tolerance_mm: 1.0e-12
+restart_tolerance_mm: 1.0e-10

@@ -87,9 +87,10 @@ def identify_by_qr(
     """Classify parameters from the identification Jacobian ``(n_residuals, n_params)``.
 
     Columns are multiplied by ``column_scale`` (1 for lengths, 1/L for angles with L a robot
-    length in mm) so that both kinds are in mm per mm of parameter change; a column whose norm is below ``zero_tolerance`` × the largest is
-    unidentifiable. The remaining columns are normalised and a column-pivoted QR taken; columns
-    whose pivot ``|R_kk|`` falls below ``rank_tolerance`` × ``|R_00|`` are dependent.
+    length in mm) so that both kinds are in mm per mm of parameter change. A column whose norm is
+    below ``zero_tolerance`` times the largest is unidentifiable. The remaining columns are
+    normalised and a column-pivoted QR taken; columns whose pivot ``|R_kk|`` falls below
+    ``rank_tolerance`` times ``|R_00|`` are dependent.
     ``extra_rows`` (e.g. a gauge constraint, over all parameters) join the QR but not the zero test.
     """
     n = jacobian.shape[1]

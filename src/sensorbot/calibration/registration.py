@@ -119,9 +119,22 @@ def similarity_from_parameters(x: np.ndarray) -> Similarity:
     return Similarity(rotation=euler_zyz_to_matrix(*x[3:6]), translation=np.asarray(x[:3]), scale=float(x[6]))
 
 
+def _rotation_zyz(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Seed Eq. 2.6 written out (the objective is evaluated thousands of times)."""
+    c1, s1, c2, s2, c3, s3 = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    return np.array(
+        [
+            [c1 * c2 * c3 - s1 * s3, -c1 * c2 * s3 - s1 * c3, c1 * s2],
+            [s1 * c2 * c3 + c1 * s3, -s1 * c2 * s3 + c1 * c3, s1 * s2],
+            [-s2 * c3, s2 * s3, c2],
+        ]
+    )
+
+
 def mean_registration_distance(x: np.ndarray, base: np.ndarray, target: np.ndarray) -> float:
     """The registration objective f_reg (seed Eq. 5.14), mm."""
-    return float(np.mean(np.linalg.norm(similarity_from_parameters(x).apply(base) - target, axis=1)))
+    moved = x[6] * base @ _rotation_zyz(x[3], x[4], x[5]).T + x[:3]
+    return float(np.mean(np.linalg.norm(moved - target, axis=1)))
 
 
 @REGISTRATION.register("similarity_nm")
@@ -138,11 +151,11 @@ class NelderMeadRegistration(Registration):
         initial_step_mm: float = 10.0,
         initial_step_rad: float = 0.1,
         initial_step_scale: float = 0.01,
-        xatol: float = 1e-12,
-        fatol: float = 1e-13,
+        xatol: float = 1e-10,
+        fatol: float = 1e-12,
         max_iterations: int = 20000,
         max_restarts: int = 30,
-        restart_tolerance_mm: float = 1e-12,
+        restart_tolerance_mm: float = 1e-10,
     ) -> None:
         self.initial_step_mm = initial_step_mm
         self.initial_step_rad = initial_step_rad
