@@ -8,10 +8,10 @@ while resting (``trigger: pedal``) — or the session is triggered by API call a
 times (``trigger: scripted``). The emulated arm plays that trajectory in its own process; the session
 only sees the arm's packets, like with a real arm:
 
-* every streamed joint sample → forward kinematics of the arm *model* (``robot``) with the probe
-  offset (Eq. 4.3) → ``S_T_RP`` (Eq. 4.4) → OpenIGTLink TRANSFORM, recorded; a gap of more than
-  ``stale_after_s`` between samples (the driver reconnecting) is reported to Slicer as STATUS
-  "probe lost" once tracking resumes (the reader blocks meanwhile: a reader thread would report it live);
+* every streamed joint sample (read by a thread, :class:`ArmReader`) → forward kinematics of the
+  arm *model* (``robot``) with the probe offset (Eq. 4.3) → ``S_T_RP`` (Eq. 4.4) → OpenIGTLink
+  TRANSFORM, recorded; no sample for ``stale_after_s`` (e.g. while the driver reconnects) sends a
+  STATUS "probe lost" to Slicer at once, and "tracking" when samples resume;
 * the first pedal presses touch the fiducials → fiducial registration (closed form, FRE per fiducial);
 * each later trigger: wait ``acquisition_s`` while checking the probe stays within
   ``still_tolerance_mm``, acquire, classify, place a marker at the tip; a moving probe is rejected.
@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import queue
+import threading
 import time
 from typing import Any, Literal
 
@@ -35,6 +37,49 @@ from sensorbot.guidance.scan_session import percentile_ms
 from sensorbot.registry import EXPERIMENT, ConfigError
 
 log = logging.getLogger(__name__)
+
+
+class ArmReader:
+    """Reads the arm's stream in a thread, so the session notices a silent arm while the driver reconnects.
+
+    The thread spends its time blocked in the serial read (which releases the GIL); the session takes
+    samples with :meth:`next`, which returns None when none came within the timeout and re-raises a
+    failure of the driver.
+    """
+
+    def __init__(self, arm: Any) -> None:
+        self.arm = arm
+        self.samples: queue.Queue[Any] = queue.Queue()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="arm-reader", daemon=True)
+        self.error: BaseException | None = None
+
+    def start(self) -> ArmReader:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.samples.put(self.arm.read_stream_sample())
+            except Exception as exc:  # noqa: BLE001 - handed to the session thread, which re-raises it
+                if not self._stop.is_set():
+                    self.error = exc
+                    self.samples.put(exc)
+                return
+
+    def next(self, timeout_s: float) -> Any:
+        try:
+            item = self.samples.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+        if isinstance(item, BaseException):
+            raise item
+        return item
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
 
 
 @EXPERIMENT.register("guidance_session")
@@ -184,62 +229,63 @@ class GuidanceSession(Experiment):
         script_q = np.array([w["joints_rad"] for w in waypoints])
         end_time = script_t[-1]
         arm.start_stream()
+        reader = ArmReader(arm).start()
         touched_base: list[np.ndarray] = []
         fit = None
         pending_scripted = list(press_times)
         triggers = rejected = 0
         truths, labels, errors = [], [], []
-        last_buttons, last_host, stale_events = 0, None, 0
+        last_buttons, lost, stale_events = 0, False, 0
         device_times: list[float] = []
         started = time.monotonic()
-        while True:
-            try:
-                sample = arm.read_stream_sample()
-            except Exception as exc:  # noqa: BLE001 - a lost arm is reported to Slicer, then re-raised
-                pipeline.server.send(pack_status("ProbeTipToImage", STATUS_NOT_READY, f"arm lost: {exc}"))
-                raise
-            t = sample.device_time_s
-            if device_times and t <= device_times[-1]:
-                continue  # a sample from before a reconnect: already recorded
-            device_times.append(t)
-            # The read blocks while the driver reconnects, so a lost arm shows as a gap between samples:
-            # Slicer is told the probe was lost (STATUS) and that tracking is back.
-            if last_host is not None and sample.host_time_s - last_host > self.stale_after_s:
-                stale_events += 1
-                gap = sample.host_time_s - last_host
-                pipeline.server.send(pack_status("ProbeTipToImage", STATUS_NOT_READY, f"probe lost for {gap:.2f} s"))
-                pipeline.server.send(pack_status("ProbeTipToImage", STATUS_OK, "tracking"))
-            last_host = sample.host_time_s
-            pipeline.on_joints(sample.joints_rad, t, host_time_s=sample.host_time_s)
-            pressed = bool(sample.buttons & 1) and not last_buttons & 1
-            last_buttons = sample.buttons
-            if self.trigger == "scripted":
-                pressed = bool(pending_scripted) and t >= pending_scripted[0]
+        try:
+            while True:
+                sample = reader.next(self.stale_after_s)
+                if sample is None:
+                    # Nothing from the arm for stale_after_s (e.g. it is reconnecting): the probe is lost.
+                    if not lost:
+                        lost, stale_events = True, stale_events + 1
+                        pipeline.server.send(pack_status("ProbeTipToImage", STATUS_NOT_READY, "probe lost"))
+                    continue
+                if lost:
+                    lost = False
+                    pipeline.server.send(pack_status("ProbeTipToImage", STATUS_OK, "tracking"))
+                t = sample.device_time_s
+                if device_times and t <= device_times[-1]:
+                    continue  # a sample from before a reconnect: already recorded
+                device_times.append(t)
+                pipeline.on_joints(sample.joints_rad, t, host_time_s=sample.host_time_s)
+                pressed = bool(sample.buttons & 1) and not last_buttons & 1
+                last_buttons = sample.buttons
+                if self.trigger == "scripted":
+                    pressed = bool(pending_scripted) and t >= pending_scripted[0]
+                    if pressed:
+                        pending_scripted.pop(0)
                 if pressed:
-                    pending_scripted.pop(0)
-            if pressed:
-                triggers += 1
-                if len(touched_base) < n_fiducials:
-                    touched_base.append(model_probe.positions(sample.joints_rad[None])[0])
-                    if len(touched_base) == n_fiducials:
-                        fit = fit_fiducials(np.array(touched_base), phantom.fiducials_mm)
-                        pipeline.tracker.s_t_b = fit.matrix
-                        recorder.header(self._header(ctx, fit, model_probe, wavenumbers))
-                else:
-                    outcome = self._scan(
-                        arm, spectrometer, pipeline, phantom, sample, script_t, script_q, world_probe,
-                        model_probe, s_t_b_true, wavenumbers, device_times,
-                    )  # fmt: skip
-                    if outcome is None:
-                        rejected += 1
+                    triggers += 1
+                    if len(touched_base) < n_fiducials:
+                        touched_base.append(model_probe.positions(sample.joints_rad[None])[0])
+                        if len(touched_base) == n_fiducials:
+                            fit = fit_fiducials(np.array(touched_base), phantom.fiducials_mm)
+                            pipeline.tracker.s_t_b = fit.matrix
+                            recorder.header(self._header(ctx, fit, model_probe, wavenumbers))
                     else:
-                        truth, label, error = outcome
-                        truths.append(truth)
-                        labels.append(label)
-                        if error is not None:
-                            errors.append(error)
-            if t >= end_time:
-                break
+                        outcome = self._scan(
+                            reader, spectrometer, pipeline, phantom, sample, script_t, script_q, world_probe,
+                            model_probe, s_t_b_true, wavenumbers, device_times,
+                        )  # fmt: skip
+                        if outcome is None:
+                            rejected += 1
+                        else:
+                            truth, label, error = outcome
+                            truths.append(truth)
+                            labels.append(label)
+                            if error is not None:
+                                errors.append(error)
+                if t >= end_time:
+                    break
+        finally:
+            reader.stop()
         elapsed = time.monotonic() - started
         truths_a, labels_a = np.array(truths), np.array(labels)
         placed = labels_a != ""
@@ -288,7 +334,7 @@ class GuidanceSession(Experiment):
         }
 
     def _scan(
-        self, arm, spectrometer, pipeline, phantom, sample, script_t, script_q, world_probe, model_probe,
+        self, reader, spectrometer, pipeline, phantom, sample, script_t, script_q, world_probe, model_probe,
         s_t_b_true, wavenumbers, device_times,
     ) -> tuple[str, str, float | None] | None:  # fmt: skip
         """One acquisition at a trigger; None if the probe moved during it."""
@@ -302,7 +348,10 @@ class GuidanceSession(Experiment):
         # Drain the samples streamed during the acquisition: the probe must have stayed still.
         tips = [model_probe.positions(sample.joints_rad[None])[0]]
         while True:
-            follow = arm.read_stream_sample()
+            follow = reader.next(self.stale_after_s)
+            if follow is None:
+                log.info("arm silent during an acquisition: scan rejected")
+                return None
             if follow.device_time_s <= device_times[-1]:
                 continue
             device_times.append(follow.device_time_s)
