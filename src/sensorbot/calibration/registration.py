@@ -11,6 +11,7 @@ Eq. 2.6). Two registered ``registration`` components:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,10 @@ class Similarity:
 
     @property
     def euler_zyz(self) -> np.ndarray:
-        return Rotation.from_matrix(self.rotation).as_euler("ZYZ")
+        """z-y'-z'' angles (rad); at θ = 0 (gimbal lock, common here) ψ is reported as 0."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            return Rotation.from_matrix(self.rotation).as_euler("ZYZ")
 
     def parameters(self) -> dict[str, float]:
         """The seven registration parameters of seed Tables 5.7/5.10 plus the overall changes."""

@@ -1,0 +1,104 @@
+"""The calibration experiments run through their configs: metrics, artifacts and bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sensorbot.registry import ROBOT_MODEL, ConfigError, build
+from tests.calibration.conftest import load_robot
+
+NOISY = "conf/experiment/calibration_noisy.yaml"
+
+
+def test_noisy_puma_lm_logs_metrics_floor_and_a_loadable_model(run_experiment) -> None:
+    metrics, out = run_experiment("experiment=calibration_noisy", "robot=puma560", "registration=umeyama")
+    for key in (
+        "mean_position_error_mm",
+        "mean_position_error_ci95_mm",
+        "initial_mean_position_error_mm",
+        "floor_mean_position_error_mm",
+        "position_error_ratio_to_floor",
+        "mean_orientation_error_rad",
+        "registration_scale",
+        "registration_change_in_position_mm",
+    ):
+        assert np.isfinite(metrics[key]), key
+    assert metrics["initial_mean_position_error_mm"] > 100  # seed Table 5.26: 129 mm
+    assert metrics["mean_position_error_mm"] < 0.8  # seed: 0.520 mm
+    assert 0.5 < metrics["position_error_ratio_to_floor"] < 2.0
+    assert metrics["mean_position_error_ci95_mm"] < 0.1 * metrics["mean_position_error_mm"]
+    for name in ("calibration.json", "registration.json", "dh_parameters.tsv", "errors.tsv"):
+        assert (out / name).is_file()
+    assert (out / "figures" / "position_errors.png").is_file()
+    # The calibrated model is a robot YAML: loadable and identical in kinematics.
+    calibrated = build(ROBOT_MODEL, {"name": "dh_file", "path": str(out / "calibrated_robot.yaml")}).robot
+    assert calibrated.n_links == 6 and calibrated.convention == "standard"
+    q = calibrated.random_configurations(np.random.default_rng(0), 5)
+    assert np.all(np.isfinite(calibrated.positions(q)))
+
+
+def test_ideal_stanford_reaches_zero_error(run_experiment) -> None:
+    metrics, _ = run_experiment("experiment=calibration_ideal", "robot=stanford_arm", "registration=umeyama")
+    assert metrics["mean_position_error_mm"] <= 0.001
+    assert metrics["floor_mean_position_error_mm"] <= 1e-6
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("+task.configurations_per_point=2", "Eq. 5.8"),
+        ("task.n_registration_points=2", "at least three"),
+        ("+task.fixed_points_mm=[[5000.0,0.0,0.0],[0.0,5000.0,0.0]]", "fixed_points_mm[0]"),
+        ("robot@initial_robot=stanford_arm_perturbed", "does not have the structure"),
+    ],
+)
+def test_bad_input_is_refused_before_calibrating(run_experiment, override: str, message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        run_experiment("experiment=calibration_noisy", "robot=puma560", "+task.fixed_points=2", override)
+    assert message in str(err.value)
+
+
+def test_point_contact_demo_reproduces_the_seed_finding(run_experiment) -> None:
+    """Tables 5.1–5.3: zero closed-loop error, wrong d1/θ1/d0/a0, wrong open-loop positions."""
+    metrics, out = run_experiment("experiment=point_contact_demo")
+    assert metrics["closed_loop_mean_error_true_mm"] < 1e-6
+    assert metrics["closed_loop_mean_error_calibrated_mm"] < 1e-6
+    assert metrics["open_loop_mean_discrepancy_mm"] > 1.0
+    assert abs(metrics["d1_error_mm"]) > 1.0 and abs(metrics["theta1_error_rad"]) > 1e-3
+    assert metrics["max_other_parameter_error"] < 1e-6  # every other parameter is recovered
+    # The seed's Table 5.1 values give its Table 5.3 (joint values printed to 4 decimals: ~0.1 mm).
+    assert metrics["seed_table_5_3_true_max_error_mm"] < 0.15
+    assert metrics["seed_table_5_3_calibrated_max_error_mm"] < 0.15
+    for name in ("table_5_1.tsv", "table_5_2.tsv", "table_5_3.tsv"):
+        assert (out / name).is_file()
+
+
+def test_real_loo_on_the_example_data(run_experiment) -> None:
+    metrics, out = run_experiment("experiment=calibration_real_loo")
+    assert metrics["calibrated_average_mean_deviation_mm"] < 0.5 * metrics["initial_average_mean_deviation_mm"]
+    per_point = [k for k in metrics if k.startswith("point_") and k.endswith("_calibrated_mean_deviation_mm")]
+    assert len(per_point) == 5
+    assert (out / "leave_one_out.tsv").read_text().count("\n") == 7
+    assert (out / "figures" / "mean_deviation_per_point.png").is_file()
+
+
+def test_real_loo_bad_csv_names_file_and_row(run_experiment, tmp_path: Path) -> None:
+    bad = tmp_path / "degrees.csv"
+    bad.write_text("# joint angles in degrees by mistake\npoint,q1,q2,q3,q4,q5\nA,10,20,30,40,50\nA,1,2,3,4,5\n")
+    with pytest.raises(ConfigError, match=r"degrees\.csv: row 1, q1 = 10\.0 is outside the joint limits"):
+        run_experiment("experiment=calibration_real_loo", f"task.data_path={bad}")
+    wrong = tmp_path / "columns.csv"
+    wrong.write_text("point,q1,q2\nA,0,0\n")
+    with pytest.raises(ConfigError, match="needs \\['point', 'q1', 'q2', 'q3', 'q4', 'q5'\\]"):
+        run_experiment("experiment=calibration_real_loo", f"task.data_path={wrong}")
+
+
+def test_app_runs_the_noisy_experiment_end_to_end(sensorbot_app) -> None:
+    result = sensorbot_app("experiment=calibration_noisy", "robot=microscribe_g2x", "registration=umeyama")
+    assert result.returncode == 0, result.output[-3000:]
+    assert result.metrics["floor_mean_position_error_mm"] > 0
+    assert result.metrics["mean_position_error_mm"] < 0.5  # seed Table 5.23: 0.308 mm
+    assert load_robot("microscribe_g2x").n_dof == 5
