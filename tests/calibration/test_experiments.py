@@ -102,3 +102,14 @@ def test_app_runs_the_noisy_experiment_end_to_end(sensorbot_app) -> None:
     assert result.metrics["floor_mean_position_error_mm"] > 0
     assert result.metrics["mean_position_error_mm"] < 0.5  # seed Table 5.23: 0.308 mm
     assert load_robot("microscribe_g2x").n_dof == 5
+
+
+def test_a_logged_calibrated_model_is_usable_as_robot_file(run_experiment, tmp_path: Path) -> None:
+    from tests.calibration.conftest import compose_and_run
+
+    _, out = compose_and_run(tmp_path / "first", "experiment=calibration_real_loo")
+    model = out / "models" / "without_P1.yaml"
+    metrics, _ = compose_and_run(
+        tmp_path / "second", "experiment=calibration_real_loo", "robot=file", f"robot.path={model}"
+    )
+    assert metrics["initial_average_mean_deviation_mm"] < 0.5  # the calibrated model is the new initial model
