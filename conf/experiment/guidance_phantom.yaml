@@ -31,6 +31,13 @@ task:
   serve: {water: [SW]}          # spectra the emulated spectrometer serves (held out from training)
   axis_cm1: [210.0, 3190.0, 4.0]  # start, stop, step of the in-run model's axis, cm^-1
   image_in_base: {xyz: [650.0, 0.0, -100.0], euler_zyz: [0.0, 0.0, 0.0]}  # phantom pose in the robot base, mm/rad
+  registration:                 # fiducial registration (seed §4.4.3); method closed_form | lm (seed)
+    name: fiducial
+    method: lm
+    scale: false                # true: similarity (isotropic scale) instead of rigid
+    outlier_factor: 4.0         # a fiducial whose leave-one-out error exceeds this x the refit's RMS FRE ...
+    outlier_min_mm: 2.0         # ... and this many mm is excluded and the fit repeated
+    max_outliers: 1
   ee_t_rp: null                 # probe tip in the robot's tool frame (4x4, mm); null = the tool frame itself
   plan: null                    # scan plan; null = the phantom's own plan
   velocity_limits: [200.0, 3.0, 3.0, 3.0, 3.0, 3.0]  # emulated AESOP joint speeds, mm/s and rad/s

@@ -32,6 +32,13 @@ task:
   serve: {water: [SW]}          # spectra the emulated spectrometer serves
   axis_cm1: [210.0, 3190.0, 4.0]
   image_in_base: {xyz: [350.0, 0.0, -100.0], euler_zyz: [0.0, 0.0, 0.0]}  # phantom in the arm's base, mm/rad
+  registration:                 # fiducial registration (seed §4.4.3); method closed_form | lm (seed)
+    name: fiducial
+    method: lm
+    scale: false                # true: similarity (isotropic scale) instead of rigid
+    outlier_factor: 4.0         # a fiducial whose leave-one-out error exceeds this x the refit's RMS FRE ...
+    outlier_min_mm: 2.0         # ... and this many mm is excluded and the fit repeated
+    max_outliers: 1
   ee_t_rp: null                 # probe offset (4x4, mm); null = seed Eq. 4.3
   targets_mm: null              # scan targets (image coords, mm); null = each object's centre
   trigger: pedal                # pedal | scripted (API-call triggers at the scripted rest times)

@@ -30,7 +30,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.guidance.fiducial_registration import fit_fiducials
 from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher
 from sensorbot.guidance.phantom import Phantom, plan_targets
 from sensorbot.guidance.scan_session import (
@@ -72,6 +71,11 @@ def emulated_driver(ctx: RunContext, key: str, url: str) -> Any:
     return ctx.build_node("device", node, where=key)
 
 
+def registration_component(ctx: RunContext, node: dict[str, Any]) -> Any:
+    """The fiducial registration configured at ``task.registration`` (a ``registration`` component)."""
+    return ctx.build_node("registration", node, where="task.registration")
+
+
 def _quaternion(rotation: np.ndarray) -> list[float]:
     x, y, z, w = Rotation.from_matrix(rotation).as_quat()
     return [w, x, y, z]
@@ -89,6 +93,7 @@ class GuidancePhantom(Experiment):
         axis_cm1: list[float] | None = None,
         image_in_base: dict[str, Any] | None = None,
         ee_t_rp: list[list[float]] | None = None,
+        registration: dict[str, Any] | None = None,
         plan: dict[str, Any] | None = None,
         velocity_limits: list[float] | None = None,
         settle_s: float = 0.05,
@@ -106,6 +111,7 @@ class GuidancePhantom(Experiment):
         self.axis_cm1 = axis_cm1 or [210.0, 3190.0, 4.0]
         self.image_in_base = image_in_base
         self.ee_t_rp = ee_t_rp
+        self.registration = registration or {"name": "fiducial"}
         self.plan = plan
         self.velocity_limits = velocity_limits
         self.settle_s = settle_s
@@ -257,7 +263,7 @@ class GuidancePhantom(Experiment):
             readings, moving_s = readings + n, moving_s + s
             _, q_now = robot.joints()
             touched.append(model_probe.positions(q_now[None])[0])
-        fit = fit_fiducials(np.array(touched), phantom.fiducials_mm)
+        fit = registration_component(ctx, self.registration).fit(np.array(touched), phantom.fiducials_mm)
         tracker.s_t_b = fit.matrix
         # --- scan ------------------------------------------------------------------------------------
         spectrometer.laser(True)
@@ -320,7 +326,8 @@ class GuidancePhantom(Experiment):
             "marker_position_error_mean_mm": float(np.mean(errors)) if errors else float("nan"),
             "marker_position_error_max_mm": float(np.max(errors)) if errors else float("nan"),
             "registration_fre_rms_mm": fit.fre_rms_mm,
-            "registration_fre_max_mm": float(fit.fre_per_fiducial_mm.max()),
+            "registration_fre_max_mm": float(fit.fre_per_fiducial_mm[fit.used].max()),
+            "registration_outliers": float(len(fit.outliers)),
             "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets))),  # FLE estimated from the FRE
             "tracking_rate_hz": readings / moving_s if moving_s else float("nan"),
             "tracking_latency_p50_ms": percentile_ms(pipeline.tracking_latency_s, 50),
@@ -357,7 +364,7 @@ class GuidancePhantom(Experiment):
     ) -> dict[str, float]:
         from sensorbot.devices.emulator import EmulatorProcess
         from sensorbot.guidance.ar_overlay import Camera, look_at, overlay_figure, project, render_frame
-        from sensorbot.guidance.fiducial_registration import fit_fiducials, pivot_calibration
+        from sensorbot.guidance.fiducial_registration import pivot_calibration
 
         ar = dict(self.ar or {})
         try:
@@ -403,7 +410,7 @@ class GuidancePhantom(Experiment):
                     place(polaris, pose)
                     measured = read(polaris)
                     tips.append(measured[:3, :3] @ calibration.tip_offset_mm + measured[:3, 3])
-                registration = fit_fiducials(np.array(tips), phantom.fiducials_mm)
+                registration = registration_component(ctx, self.registration).fit(np.array(tips), phantom.fiducials_mm)
                 # View the phantom: the true camera pose gives the frame, the tracked one the overlay.
                 s_t_camera_true = look_at(eye, look)
                 place(polaris, tracker_t_s @ s_t_camera_true @ np.linalg.inv(marker_t_camera))

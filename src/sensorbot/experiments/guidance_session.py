@@ -32,7 +32,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.experiments.guidance_phantom import _pose, emulated_driver
+from sensorbot.experiments.guidance_phantom import _pose, emulated_driver, registration_component
 from sensorbot.guidance.scan_session import percentile_ms
 from sensorbot.registry import EXPERIMENT, ConfigError
 
@@ -94,6 +94,7 @@ class GuidanceSession(Experiment):
         axis_cm1: list[float] | None = None,
         image_in_base: dict[str, Any] | None = None,
         ee_t_rp: list[list[float]] | None = None,
+        registration: dict[str, Any] | None = None,
         targets_mm: list[list[float]] | None = None,
         trigger: Literal["pedal", "scripted"] = "pedal",
         move_s: float = 0.4,
@@ -117,6 +118,7 @@ class GuidanceSession(Experiment):
         self.axis_cm1 = axis_cm1 or [210.0, 3190.0, 4.0]
         self.image_in_base = image_in_base
         self.ee_t_rp = ee_t_rp
+        self.registration = registration or {"name": "fiducial"}
         self.targets_mm = targets_mm
         self.trigger = trigger
         self.move_s = move_s
@@ -219,7 +221,6 @@ class GuidanceSession(Experiment):
         self, ctx, arm, spectrometer, pipeline, recorder, phantom, waypoints, press_times, n_fiducials,
         world_probe, model_probe, s_t_b_true, targets,
     ) -> dict[str, float]:  # fmt: skip
-        from sensorbot.guidance.fiducial_registration import fit_fiducials
         from sensorbot.guidance.openigtlink import STATUS_NOT_READY, STATUS_OK, pack_status
 
         spectrometer.laser(True)
@@ -266,7 +267,8 @@ class GuidanceSession(Experiment):
                     if len(touched_base) < n_fiducials:
                         touched_base.append(model_probe.positions(sample.joints_rad[None])[0])
                         if len(touched_base) == n_fiducials:
-                            fit = fit_fiducials(np.array(touched_base), phantom.fiducials_mm)
+                            registration = registration_component(ctx, self.registration)
+                            fit = registration.fit(np.array(touched_base), phantom.fiducials_mm)
                             pipeline.tracker.s_t_b = fit.matrix
                             recorder.header(self._header(ctx, fit, model_probe, wavenumbers))
                     else:
@@ -299,6 +301,7 @@ class GuidanceSession(Experiment):
             "marker_position_error_mean_mm": float(np.mean(errors)) if errors else float("nan"),
             "marker_position_error_max_mm": float(np.max(errors)) if errors else float("nan"),
             "registration_fre_rms_mm": fit.fre_rms_mm if fit is not None else float("nan"),
+            "registration_outliers": float(len(fit.outliers)) if fit is not None else float("nan"),
             # Expected TRE at the scan targets, FLE estimated from the FRE (Fitzpatrick 1998).
             "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets))) if fit is not None else float("nan"),
             "tracking_rate_hz": len(times) / elapsed,
