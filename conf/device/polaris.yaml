@@ -11,3 +11,4 @@ reconnect_attempts: 8
 backoff_initial_s: 0.05   # doubled per failed reconnect attempt ...
 backoff_max_s: 1.0        # ... up to this
 stale_after_s: 0.5        # a tool not seen valid for this long is stale
+frame_rate_hz: 60.0       # tracker frame rate: frame number / rate = device time, s

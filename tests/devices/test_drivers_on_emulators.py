@@ -34,6 +34,7 @@ def test_polaris_tracks_and_reports_missing_tools(reply_format):
             tracker.close()
     numbers = [f.frame for f in frames]
     assert numbers == sorted(numbers) and numbers[-1] > numbers[0]
+    assert frames[-1].device_time_s == pytest.approx(numbers[-1] / 60.0)
     for frame in frames:
         _assert_true_pose(frame.tools[1])
         assert frame.tools[2].status == "missing"

@@ -111,10 +111,16 @@ class TrackerFrame:
     tools: dict[int, ToolFrame]
     system_status: int
     host_time_s: float
+    frame_rate_hz: float = 60.0
 
     @property
     def frame(self) -> int:
         return max((t.frame for t in self.tools.values()), default=0)
+
+    @property
+    def device_time_s(self) -> float:
+        """The tracker's own time of this frame: frame number over the frame rate (since TSTART)."""
+        return self.frame / self.frame_rate_hz
 
 
 # ---------------------------------------------------------------------------------------------- codec
@@ -449,7 +455,8 @@ class PolarisTracker:
     and TSTART; ``read_frame()`` sends BX (or TX) and returns a :class:`TrackerFrame`. Replies with
     a bad checksum, truncated or missing replies are retried up to ``retries`` times; a lost port is
     reopened with exponential backoff and the setup sequence rerun. ``stale_after_s`` is when a tool
-    not seen valid is reported stale by :meth:`is_stale`.
+    not seen valid is reported stale by :meth:`is_stale`; ``frame_rate_hz`` turns frame numbers into
+    the tracker's own timestamps (``TrackerFrame.device_time_s``).
     """
 
     def __init__(
@@ -464,6 +471,7 @@ class PolarisTracker:
         backoff_initial_s: float = 0.05,
         backoff_max_s: float = 1.0,
         stale_after_s: float = 0.5,
+        frame_rate_hz: float = 60.0,
     ) -> None:
         if tracking_baudrate not in BAUD_CODES.values():
             raise ValueError(f"tracking_baudrate {tracking_baudrate} is not an NDI rate: {sorted(BAUD_CODES.values())}")
@@ -479,6 +487,7 @@ class PolarisTracker:
         self.backoff_initial_s = backoff_initial_s
         self.backoff_max_s = backoff_max_s
         self.stale_after_s = stale_after_s
+        self.frame_rate_hz = frame_rate_hz
         self.link: SerialLink | None = None
         self.handles: list[int] = []
         self.last_valid_s: dict[int, float] = {}
@@ -569,7 +578,7 @@ class PolarisTracker:
         for tool in tools:
             if tool.status == "valid":
                 self.last_valid_s[tool.handle] = now
-        return TrackerFrame({t.handle: t for t in tools}, status, now)
+        return TrackerFrame({t.handle: t for t in tools}, status, now, self.frame_rate_hz)
 
     def _recover(self) -> None:
         assert self.link is not None
