@@ -17,6 +17,9 @@ import serial
 
 log = logging.getLogger(__name__)
 
+POLL_S = 0.01
+"""Longest single blocking read, s: a deadline is overshot by at most this much."""
+
 
 class DeviceError(RuntimeError):
     """Base of all device failures."""
@@ -80,8 +83,10 @@ class SerialLink:
 
     def open(self) -> None:
         try:
+            # The port's own read timeout is a short poll interval, fixed once: changing it per read
+            # would reconfigure the tty (a tcsetattr) on every call. Deadlines are kept by _fill.
             self._port = serial.serial_for_url(
-                self.url, baudrate=self.baudrate, timeout=self.timeout_s, write_timeout=self.timeout_s
+                self.url, baudrate=self.baudrate, timeout=min(self.timeout_s, POLL_S), write_timeout=self.timeout_s
             )
         except (serial.SerialException, OSError) as exc:
             self._port = None
@@ -138,20 +143,17 @@ class SerialLink:
     def _fill(self, deadline: float) -> bool:
         """Read whatever is available (at least one byte, or until ``deadline``); False on timeout."""
         port = self._require()
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
-            return False
-        port.timeout = remaining
-        try:
-            waiting = port.in_waiting
-            chunk = port.read(max(1, waiting))
-        except (serial.SerialException, OSError) as exc:
-            raise DeviceDisconnected(f"{self.url}: read failed: {exc}") from exc
-        if not chunk:
-            return False
-        self.stats.bytes_read += len(chunk)
-        self._pending += chunk
-        return True
+        while True:
+            if deadline - time.monotonic() <= 0:
+                return False
+            try:
+                chunk = port.read(max(1, port.in_waiting))
+            except (serial.SerialException, OSError) as exc:
+                raise DeviceDisconnected(f"{self.url}: read failed: {exc}") from exc
+            if chunk:
+                self.stats.bytes_read += len(chunk)
+                self._pending += chunk
+                return True
 
     def read_until(self, terminator: bytes, max_bytes: int = 65536, timeout_s: float | None = None) -> bytes:
         """Bytes up to and including ``terminator``; :class:`DeviceTimeout` if it does not arrive."""
