@@ -348,7 +348,7 @@ class EmulatorProcess:
         link: str | Path | None = None,
         port: int = 0,
         seed: int = 0,
-        start_timeout_s: float = 20.0,
+        start_timeout_s: float = 60.0,
     ) -> None:
         self.spec: dict[str, Any] = {
             "device": device,
