@@ -1,6 +1,6 @@
 # @package _global_
 # Mouse colon tissue: normal vs abnormal (adenoma + carcinoma; Hp excluded), leave one mouse out. The spectra
-# are already despiked and baseline-corrected; each is min-max normalised. 4-class: task.relabel={}.
+# are already despiked and baseline-corrected; each is min-max normalised. 4-class: add '~task.relabel'.
 #   sensorbot -m experiment=raman_evaluate_mouse_colon classifier=lda,svm,mlp
 defaults:
   - raman_evaluate

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -86,15 +87,17 @@ def test_app_train_then_classify_reproduces_predictions(sensorbot_app) -> None:
     """raman_train logs a pyfunc model; raman_classify reloads it by run id: identical predictions."""
     trained = sensorbot_app("experiment=raman_train", "classifier=mlp")
     assert trained.returncode == 0, trained.output[-3000:]
+    classify_dir = trained.output_dir.parent / "classify"
     classified = sensorbot_app(
         "experiment=raman_classify",
         f"task.model={trained.run_id}",
-        "+task.select={water: [SW]}",
-        f"hydra.run.dir={trained.output_dir.parent / 'classify'}",
+        "+task.select.water=[SW]",
+        f"hydra.run.dir={classify_dir}",
     )
     assert classified.returncode == 0, classified.output[-3000:]
     at_training = pd.read_csv(trained.output_dir / "predictions_test.tsv", sep="\t")
-    restored = pd.read_csv(trained.output_dir.parent / "classify" / "predictions.tsv", sep="\t")
+    restored = pd.read_csv(classify_dir / "predictions.tsv", sep="\t")
     np.testing.assert_array_equal(restored["predicted"], at_training["predicted"])
     np.testing.assert_array_equal(restored["confidence_percent"], at_training["confidence_percent"])
-    assert classified.metrics["accuracy"] == trained.metrics["test_accuracy"]
+    metrics = json.loads((classify_dir / "metrics.json").read_text())
+    assert metrics["accuracy"] == trained.metrics["test_accuracy"] and metrics["n_spectra"] == 54

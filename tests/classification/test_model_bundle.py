@@ -71,7 +71,12 @@ def test_mlflow_pyfunc_round_trip(tmp_path: Path) -> None:
 
     model, data = trained("svm")
     bundle = model.save(tmp_path / "bundle" / "spectral_model.skops")
-    mlflow.pyfunc.save_model(tmp_path / "pyfunc", python_model=SpectralPyfuncModel(), artifacts={"bundle": str(bundle)})
+    mlflow.pyfunc.save_model(
+        tmp_path / "pyfunc",
+        python_model=SpectralPyfuncModel(),
+        artifacts={"bundle": str(bundle)},
+        pip_requirements=["sensorbot"],  # explicit: inferring them runs the model in a subprocess (slow)
+    )
     loaded = mlflow.pyfunc.load_model(str(tmp_path / "pyfunc"))
     out = loaded.predict(arrays_to_wide(data.wavenumbers, data.intensities))
     expected = model.predict(data.wavenumbers, data.intensities)
