@@ -73,3 +73,22 @@ def test_too_few_or_collinear_points_are_refused(name: str) -> None:
 def test_unknown_registration_name_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="did you mean|Did you mean"):
         build(REGISTRATION, {"name": "umeyamma"}, source="conf/registration/x.yaml")
+
+
+def test_nelder_mead_minimises_the_mean_distance_at_least_as_well_as_the_closed_form() -> None:
+    """On noisy points NM (mean distance, Eq. 5.14) never ends above the least-squares solution's value."""
+    from sensorbot.calibration.registration import mean_registration_distance
+
+    rng = np.random.default_rng(5)
+    nm, um = build(REGISTRATION, {"name": "similarity_nm"}), build(REGISTRATION, {"name": "umeyama"})
+    for _ in range(6):
+        rot = Rotation.from_rotvec(rng.normal(size=3) * rng.uniform(0, 1.5)).as_matrix()
+        base = rng.uniform(-500, 500, (7, 3))
+        target = 1.02 * base @ rot.T + rng.uniform(-60, 60, 3) + rng.normal(0, 0.5, (7, 3))
+        a, c = nm.register(base, target), um.register(base, target)
+
+        def f(sim):
+            x = np.r_[sim.translation, sim.euler_zyz, sim.scale]
+            return mean_registration_distance(x, base, target)
+
+        assert f(a) <= f(c) + 1e-9

@@ -145,9 +145,11 @@ def mean_registration_distance(x: np.ndarray, base: np.ndarray, target: np.ndarr
 class NelderMeadRegistration(Registration):
     """The seed's registration: Nelder–Mead on the mean distance (Eq. 5.14, 5.18), restarted.
 
-    The first simplex spans ``initial_step_mm`` / ``initial_step_rad`` / ``initial_step_scale``
-    around the identity; each restart builds a fresh simplex (a tenth of the previous size) at the
-    best point, until a restart improves the mean distance by less than ``restart_tolerance_mm``.
+    The search starts at the identity rotation and unit scale with the translation that aligns the
+    centroids; each simplex spans ``initial_step_mm`` / ``initial_step_rad`` / ``initial_step_scale``
+    around the current best point, and the search is restarted with a fresh simplex there until a
+    restart improves the mean distance by less than ``restart_tolerance_mm`` (a lone Nelder–Mead run
+    can stall on this non-smooth objective).
     """
 
     def __init__(
@@ -173,7 +175,7 @@ class NelderMeadRegistration(Registration):
     def register(self, base: np.ndarray, target: np.ndarray) -> Similarity:
         check_registration_points(base, target)
         base, target = np.asarray(base, dtype=float), np.asarray(target, dtype=float)
-        x = np.array([0, 0, 0, 0, 0, 0, 1.0])
+        x = np.concatenate([target.mean(axis=0) - base.mean(axis=0), [0.0, 0.0, 0.0, 1.0]])
         steps = np.array([self.initial_step_mm] * 3 + [self.initial_step_rad] * 3 + [self.initial_step_scale])
         best = mean_registration_distance(x, base, target)
         for _ in range(self.max_restarts):
@@ -194,7 +196,6 @@ class NelderMeadRegistration(Registration):
             improvement = best - res.fun
             if res.fun < best:
                 x, best = res.x, float(res.fun)
-            steps = np.maximum(steps * 0.1, 1e-9)
             if improvement < self.restart_tolerance_mm:
                 break
         return similarity_from_parameters(x)
