@@ -87,7 +87,7 @@ def test_nelder_mead_minimises_the_mean_distance_at_least_as_well_as_the_closed_
         target = 1.02 * base @ rot.T + rng.uniform(-60, 60, 3) + rng.normal(0, 0.5, (7, 3))
         a, c = nm.register(base, target), um.register(base, target)
 
-        def f(sim):
+        def f(sim, base=base, target=target):
             x = np.r_[sim.translation, sim.euler_zyz, sim.scale]
             return mean_registration_distance(x, base, target)
 
