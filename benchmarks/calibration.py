@@ -42,9 +42,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=1, help="noise seeds per robot (the issue's table uses 5)")
     parser.add_argument("--registration", default="similarity_nm", choices=["similarity_nm", "umeyama"])
+    parser.add_argument("--lm-only", action="store_true", help="skip the (slow) Nelder-Mead variant")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    totals = {"fixed_point_lm": 0.0, "fixed_point_nm": 0.0}
+    totals = {"fixed_point_lm": 0.0} if args.lm_only else {"fixed_point_lm": 0.0, "fixed_point_nm": 0.0}
     print(f"registration={args.registration}, seeds 0..{args.seeds - 1}; errors are means over seeds (mm)")
     print("robot            LM s    NM s   NM/LM   LM err  NM err   floor  LM/floor NM/floor   seed")
     for robot, seed_mm in SEED_MM.items():
@@ -66,7 +67,8 @@ def main() -> None:
                 res["floor"].append(m["floor_mean_position_error_mm"])
             row[calibration] = res
             totals[calibration] += float(np.sum(res["seconds"]))
-        lm, nm = row["fixed_point_lm"], row["fixed_point_nm"]
+        lm = row["fixed_point_lm"]
+        nm = row.get("fixed_point_nm", {"seconds": [float("nan")], "error": [float("nan")]})
         floor = float(np.mean(lm["floor"]))
         t_lm, t_nm = float(np.mean(lm["seconds"])), float(np.mean(nm["seconds"]))
         e_lm, e_nm = float(np.mean(lm["error"])), float(np.mean(nm["error"]))
@@ -76,9 +78,10 @@ def main() -> None:
             flush=True,
         )
     per_run = {k: v / args.seeds for k, v in totals.items()}
+    nm_total = per_run.get("fixed_point_nm", float("nan"))
     print(
         f"all four robots, calibration seconds per seed: LM {per_run['fixed_point_lm']:.2f} s, "
-        f"NM {per_run['fixed_point_nm']:.2f} s, NM/LM {per_run['fixed_point_nm'] / per_run['fixed_point_lm']:.1f}"
+        f"NM {nm_total:.2f} s, NM/LM {nm_total / per_run['fixed_point_lm']:.1f}"
     )
 
 
