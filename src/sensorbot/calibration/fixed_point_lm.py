@@ -2,15 +2,22 @@
 
 The seed's future work (§5.10): the same fixed-point objective (tip deviations from the estimated
 fixed points, Eq. 5.9–5.11, here as least-squares residuals) minimised by a Jacobian-based
-trust-region method (scipy ``least_squares``, bounded to the seed's ±2 cm / ±0.3 rad box around
-the initial model), with the identifiable parameters chosen from a column-pivoted QR of the
-exact identification Jacobian (§5.3.2.2) instead of perturbation. The identification is redone at
-each solution until the list is stable (the seed's high-level loop, §5.4.4.1, with its cycle rule).
+trust-region method (scipy ``least_squares``, bounded to a box around the initial model: by
+default ±50 mm / ±0.6 rad, wider than the seed's ±2 cm / ±0.3 rad because parameters frozen as
+dependent can force the others along a longer path; with the seed's box the MicroScribe stalls at a
+bound), with the identifiable parameters chosen from a column-pivoted QR of the exact
+identification Jacobian (§5.3.2.2) instead of perturbation. Rigid rotations of the whole deviation
+set are projected out first, since they leave the objective unchanged. The identification is
+redone at each solution until the list is stable (the seed's high-level loop, §5.4.4.1, with its
+cycle rule).
+
+By default (``weighting: joint_noise``) each deviation is whitened by its joint-noise covariance
+(errors in variables); with ``weighting: none`` the residuals are the plain deviations.
 
 Closed-loop data cannot fix the robot's scale unless a prismatic joint measures a length
 (seed §5.3.4.1): shrinking every length shrinks every deviation, so an unconstrained least-squares
 fit drifts towards a smaller robot. With ``scale_gauge: auto`` a robot without a moving prismatic
-joint gets one extra residual, ``w · u·(l − l₀)`` with ``u = l₀/|l₀|`` over its length parameters,
+joint gets one extra residual, ``w · u·(l − l₀)`` with ``u = l₀/|l₀|`` over its identifiable lengths,
 which holds its overall size at the initial model's while leaving every shape change free; the
 registration's scale factor then absorbs the size error (§5.4.6).
 """
