@@ -54,6 +54,8 @@ def test_every_group_file_is_yaml_and_its_component_builds(path: Path) -> None:
     assert node is None or isinstance(node, dict), f"{path}: top level must be a mapping"
     kind = GROUP_KIND.get(path.parent.name)
     source = str(path.relative_to(CONF.parent))
+    if node and "???" in node.values():
+        pytest.skip(f"{source} has mandatory values (???) that the command line supplies")
     if kind and node and "name" in node:
         build(REGISTRIES[kind], node, where=path.parent.name, source=source)
     if path.parent.name == "preprocess" and node:
