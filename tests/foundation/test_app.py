@@ -100,6 +100,7 @@ def test_a_sweep_with_a_failing_job_marks_that_child_and_the_parent_failed(senso
     [
         (["experiment=no_such_experiment"], "Could not find 'experiment/no_such_experiment'"),
         (["classifier=no_such_option"], "Could not find 'classifier/no_such_option'"),
+        (["hydra/launcher=ray"], "Could not find 'hydra/launcher/ray'"),
         (
             ["classifier.name=ldaa"],
             "classifier.name (in conf/classifier/lda.yaml): unknown classifier component 'ldaa'. Did you mean 'lda'",
