@@ -22,6 +22,7 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.model_selection import LeaveOneOut, cross_val_predict
 from sklearn.pipeline import make_pipeline
 from sklearn.svm import SVC
+from threadpoolctl import threadpool_limits
 
 from sensorbot.registry import CLASSIFIER, build
 from sensorbot.spectra.evaluation.engine import cross_validate
@@ -81,7 +82,10 @@ def main() -> None:
         )
         if name in peers:
             pipe = make_pipeline(PCA(0.95, svd_solver="full"), peers[name])
-            peer_s, peer = best_of(1, lambda p=pipe: cross_val_predict(p, X, y, cv=LeaveOneOut()))
+            # one BLAS thread for the peer too (sensorbot's folds run single-threaded): on a shared 2-core
+            # machine threaded BLAS slows the small per-fold SVDs down severalfold and would flatter the ratio
+            with threadpool_limits(1):
+                peer_s, peer = best_of(1, lambda p=pipe: cross_val_predict(p, X, y, cv=LeaveOneOut()))
             same = bool(np.array_equal(peer, result.predicted))
             line += (
                 f"; sklearn cross_val_predict {peer_s:.3f} s -> ratio {peer_s / ours_s:.1f}x (same predictions: {same})"

@@ -145,13 +145,12 @@ def train_mlp_folds(
     inputs = np.where(sample_mask[..., None], (X - x_mean[:, None, :]) / x_scale[:, None, :], 0.0)
     coefs, intercepts = initial_weights(n_inputs, d, n_classes, settings)
 
-    params = [torch.tensor(a, dtype=torch.float64, requires_grad=True) for a in (*coefs, *intercepts)]
+    params = [torch.tensor(a, dtype=torch.float64) for a in (*coefs, *intercepts)]
     n_layers = len(coefs)
     Ws, bs = params[:n_layers], params[n_layers:]
     x = torch.from_numpy(inputs)
     t = torch.from_numpy(targets.astype(np.float64))
     w = torch.from_numpy(weight)
-    act = {"tanh": _tanh, "relu": torch.relu, "logistic": torch.sigmoid}[settings.activation]
     if settings.optimizer == "adam":
         # The per-tensor (non-foreach) update is faster for a handful of small tensors.
         opt = torch.optim.Adam(params, lr=settings.learning_rate, weight_decay=settings.weight_decay, foreach=False)
@@ -167,7 +166,7 @@ def train_mlp_folds(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        _train(x, t, w, Ws, bs, act, opt, settings)
+        _train(x, t, w, Ws, bs, settings.activation, opt, settings)
     finally:
         torch.set_num_threads(threads)
     with torch.no_grad():
@@ -175,29 +174,49 @@ def train_mlp_folds(
     return MLPWeights(trained[:n_layers], trained[n_layers:], x_mean, x_scale)
 
 
-def _tanh(z):  # noqa: ANN001, ANN202 - torch tensors
-    # tanh z = 2σ(2z) − 1 exactly; torch's float64 tanh (and its backward) is not vectorised on CPU
-    # and took 40 % of a training epoch, the sigmoid form is ~10× faster.
+def _train(x, t, w, Ws, bs, activation: str, opt, settings: MLPSettings) -> None:  # noqa: ANN001 - tensors
+    """Full-batch epochs with hand-written backpropagation (no autograd graph).
+
+    The gradients are the textbook ones of the per-fold mean loss (sigmoid + binary cross-entropy, or
+    softmax + cross-entropy: ``dL/dlogits = w (p − t)``, divided by the number of outputs for the
+    averaged binary cross-entropy). Written out because autograd's graph bookkeeping costs ~20 % of an
+    epoch on these small tensors; tests/classification/test_mlp.py checks training against torch
+    autograd on the same losses.
+    """
     import torch
 
-    return 2.0 * torch.sigmoid(2.0 * z) - 1.0
-
-
-def _train(x, t, w, Ws, bs, act, opt, settings: MLPSettings) -> None:  # noqa: ANN001 - torch objects
-    import torch
-
+    scale = (w / t.shape[-1])[..., None] if settings.output == "sigmoid" else w[..., None]
+    x_t = x.transpose(1, 2).contiguous()
     for _ in range(settings.epochs):
-        opt.zero_grad()
-        h = x
-        for W, b in zip(Ws[:-1], bs[:-1], strict=True):
-            h = act(torch.baddbmm(b[:, None, :], h, W))
-        logits = torch.baddbmm(bs[-1][:, None, :], h, Ws[-1])
-        if settings.output == "sigmoid":
-            per_sample = torch.nn.functional.binary_cross_entropy_with_logits(logits, t, reduction="none").mean(dim=-1)
-        else:
-            per_sample = -(t * torch.log_softmax(logits, dim=-1)).sum(dim=-1)
-        loss = (per_sample * w).sum()
-        loss.backward()
+        with torch.no_grad():
+            hidden = [x]
+            h = x
+            for W, b in zip(Ws[:-1], bs[:-1], strict=True):
+                z = torch.baddbmm(b[:, None, :], h, W)
+                if activation == "tanh":
+                    # tanh z = 2σ(2z) − 1 exactly; torch's float64 tanh is not vectorised on CPU and
+                    # took 40 % of an epoch, the sigmoid form is ~10× faster
+                    h = 2.0 * torch.sigmoid(2.0 * z) - 1.0
+                elif activation == "logistic":
+                    h = torch.sigmoid(z)
+                else:
+                    h = torch.relu(z)
+                hidden.append(h)
+            logits = torch.baddbmm(bs[-1][:, None, :], h, Ws[-1])
+            probs = torch.sigmoid(logits) if settings.output == "sigmoid" else torch.softmax(logits, dim=-1)
+            g = (probs - t) * scale
+            for layer in range(len(Ws) - 1, -1, -1):
+                a = hidden[layer]
+                Ws[layer].grad = torch.bmm(x_t if layer == 0 else a.transpose(1, 2), g)
+                bs[layer].grad = g.sum(dim=1)
+                if layer:
+                    g = torch.bmm(g, Ws[layer].transpose(1, 2))
+                    if activation == "tanh":
+                        g = g * (1.0 - a * a)
+                    elif activation == "logistic":
+                        g = g * a * (1.0 - a)
+                    else:
+                        g = g * (a > 0)
         opt.step()
 
 
