@@ -15,6 +15,10 @@ does it (``../shared/data/adaptive_minmax_reference``; reproduced to ~1e-10 of t
 5. The step subtracts it and clips negative values to 0 (``scale_to_unit`` also scales to 0..1 as the
    reference does; the seed chain leaves that to ``normalize_minmax``).
 
+The plain fits run in a compiled kernel (:mod:`sensorbot.spectra.preprocessing._minmax`): the same
+iteration in coefficient space of one nested orthonormal basis, evaluating per iteration only the points
+whose side of the fit can change, all four fits of a spectrum in one call, chunks of spectra in threads.
+
 The **weighted** variant (seed §3.5.3: "weights certain points to reduce the likelihood of the
 estimated background having a higher intensity than the spectrum") re-weights, at each iteration, the
 points where the fit lies above the spectrum, as if they were repeated in the least-squares problem:
@@ -42,7 +46,7 @@ from typing import Literal
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
-from sensorbot.spectra.preprocessing._polyfit import basis, count_rows, run_chunked
+from sensorbot.spectra.preprocessing._polyfit import CHUNK, basis, count_rows, resolve_jobs, run_chunked
 from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
 
 FS_THRESHOLDS = (0.2, 0.75, 8.5, 55.0, 240.0)
@@ -75,6 +79,64 @@ def minmax_fits(
     the current stage value: ``WEIGHT_START`` · p, raised by ``WEIGHT_STAGES`` after 50/100/150
     iterations.
     """
+    n = Y.shape[0]
+    if weighted:
+        return _weighted_fits(Y, wavenumbers, order, constrained, max_iter, stable_iterations, n_jobs)
+    fits = np.full(Y.shape, -np.inf)
+    ks = np.full((n, 1), order + 1, dtype=np.int64)
+    pinned = np.full((n, 1), constrained)
+    iterations = _max_of_fits(Y, wavenumbers, ks, pinned, fits, max_iter, stable_iterations, n_jobs)
+    return fits, iterations[:, 0]
+
+
+def _max_of_fits(
+    Y: np.ndarray,
+    wavenumbers: np.ndarray,
+    ks: np.ndarray,
+    constrained: np.ndarray,
+    out: np.ndarray,
+    max_iter: int,
+    stable_iterations: int,
+    n_jobs: int,
+) -> np.ndarray:
+    """``out[i] = max(out[i], plain fits of row i)``: fit ``s`` of row ``i`` has ``ks[i, s]`` basis
+    functions (order + 1; ≤ 0: none) and pinned end points where ``constrained[i, s]``. Returns the
+    iterations ``(n, n_fits)``. All orders share one nested orthonormal basis: the first ``k`` columns
+    of the QR factor of the highest order's Vandermonde matrix span the polynomials of order ``k − 1``.
+    """
+    from sensorbot.spectra.preprocessing._minmax import max_of_fits
+
+    n, p = Y.shape
+    iterations = np.zeros(ks.shape, dtype=np.int64)
+    if n == 0 or not (ks > 0).any():
+        return iterations
+    B = basis(wavenumbers, int(ks.max()) - 1)
+    inv_norm = np.ascontiguousarray(1.0 / np.sqrt(np.cumsum(B.Q**2, axis=1).T))
+    QT = np.zeros((max(8, B.order + 1), p))  # the fused kernels read 4 or 8 rows
+    QT[: B.order + 1] = B.QT
+    Y = np.ascontiguousarray(Y, dtype=np.float64)
+    ks = np.ascontiguousarray(ks, dtype=np.int64)
+    constrained = np.ascontiguousarray(constrained, dtype=np.bool_)
+
+    def work(rows: slice) -> None:
+        max_of_fits(
+            Y, B.Q, QT, inv_norm, ks, constrained, max_iter, stable_iterations, out, iterations, rows.start, rows.stop
+        )
+
+    run_chunked(work, n, n_jobs, chunk=max(1, min(CHUNK, -(-n // (4 * resolve_jobs(n_jobs))))))
+    return iterations
+
+
+def _weighted_fits(
+    Y: np.ndarray,
+    wavenumbers: np.ndarray,
+    order: int,
+    constrained: bool,
+    max_iter: int,
+    stable_iterations: int,
+    n_jobs: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The weighted variant's fits (see :func:`minmax_fits`), batched numpy with per-spectrum weights."""
     n, p = Y.shape
     B = basis(wavenumbers, order)
     fits = np.empty_like(Y)
@@ -88,30 +150,22 @@ def minmax_fits(
         active = np.arange(m)
         y = y_all
         w = y.copy()
-        f = np.empty_like(y)
-        below = np.empty(y.shape, dtype=bool)
         history = np.full((m, stable_iterations), -1, dtype=np.int32)
-        if weighted:
-            above = np.zeros(y.shape, dtype=bool)
-            repeats = np.full(m, np.round(WEIGHT_START * p))
+        above = np.zeros(y.shape, dtype=bool)
+        repeats = np.full(m, np.round(WEIGHT_START * p))
         for it in range(max_iter):
             if constrained:
                 w[:, 0] = y[:, 0]
                 w[:, -1] = y[:, -1]
-            if weighted:
-                f = B.fit_weighted(w, 1.0 + repeats[:, None] * above)
-            else:
-                np.matmul(w @ B.Q, B.QT, out=f)
-            np.less(y, f, out=below)
-            counts = count_rows(below)
+            f = B.fit_weighted(w, 1.0 + repeats[:, None] * above)
+            counts = count_rows(y < f)
             history[active, it % stable_iterations] = counts
             np.minimum(y, f, out=w)
-            if weighted:
-                new_above = f > y
-                same = (new_above == above).all(axis=1)
-                floor = np.round(max([WEIGHT_START] + [r for s, r in WEIGHT_STAGES if it + 1 >= s]) * p)
-                repeats = np.where(same, np.minimum(2 * repeats, np.round(WEIGHT_CAP * p)), floor)
-                above = new_above
+            new_above = f > y
+            same = (new_above == above).all(axis=1)
+            floor = np.round(max([WEIGHT_START] + [r for s, r in WEIGHT_STAGES if it + 1 >= s]) * p)
+            repeats = np.where(same, np.minimum(2 * repeats, np.round(WEIGHT_CAP * p)), floor)
+            above = new_above
             if it + 1 >= stable_iterations:
                 done = (history[active] == counts[:, None]).all(axis=1)
             else:
@@ -126,9 +180,7 @@ def minmax_fits(
                 if not keep.any():
                     break
                 active, y, w = active[keep], y[keep], w[keep]
-                f, below = np.empty_like(y), np.empty(y.shape, dtype=bool)
-                if weighted:
-                    above, repeats = above[keep], repeats[keep]
+                above, repeats = above[keep], repeats[keep]
 
     run_chunked(work, n, n_jobs)
     return fits, iterations
@@ -188,17 +240,24 @@ def adaptive_minmax(
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(flat, np.inf, np.ptp(f_fs, axis=1) / np.where(flat, 1.0, resid))
     order = fs_order(ratio, thresholds, orders)
-    bg = np.full(Yk.shape, -np.inf)
-    for o in np.unique(order):
-        rows = np.flatnonzero(order == o)
-        sub = Yk[rows]
-        for oo in (int(o), int(o) + 1):
-            for constrained in (False, True):
-                if oo == fs_fit_order and not constrained and not weighted:
-                    fit = f_fs[rows]  # the FS fit is one of the four: reuse it
-                else:
-                    fit, _ = minmax_fits(sub, wavenumbers, oo, constrained, weighted=weighted, **kw)
-                bg[rows] = np.maximum(bg[rows], fit)
+    if weighted:
+        bg = np.full(Yk.shape, -np.inf)
+        for o in np.unique(order):
+            rows = np.flatnonzero(order == o)
+            for oo in (int(o), int(o) + 1):
+                for constrained in (False, True):
+                    fit, _ = minmax_fits(Yk[rows], wavenumbers, oo, constrained, weighted=True, **kw)
+                    bg[rows] = np.maximum(bg[rows], fit)
+    else:
+        # All four fits of a spectrum in one pass over the batch; the FS fit is one of them when its
+        # order is n or n + 1: it starts the maximum instead of being fitted again.
+        reuse = (order == fs_fit_order) | (order + 1 == fs_fit_order)
+        bg = np.where(reuse[:, None], f_fs, -np.inf)
+        ks = np.stack([order + 1, order + 1, order + 2, order + 2], axis=1)
+        constrained = np.tile([False, True, False, True], (order.size, 1))
+        ks[:, 0] = np.where(order == fs_fit_order, 0, ks[:, 0])
+        ks[:, 2] = np.where(order + 1 == fs_fit_order, 0, ks[:, 2])
+        _max_of_fits(Yk, wavenumbers, ks, constrained, bg, max_iter, stable_iterations, n_jobs)
     background[idx] = bg
     fs[idx] = ratio
     chosen[idx] = order
