@@ -28,6 +28,7 @@ import numpy as np
 import sklearn
 from sklearn.base import clone
 from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
 from sensorbot.spectra.classifiers.mlp import MLPClassifier, mlp_logits, output_probabilities, train_mlp_folds
 from sensorbot.spectra.evaluation.fold_pca import FoldScores, fold_pca_scores
@@ -102,7 +103,10 @@ def _classify_per_fold(
     classifier: Any, features: list[FoldScores], y: np.ndarray, folds: list[Fold], classes: np.ndarray
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     predicted, probabilities = [], []
-    for f, s in zip(folds, features, strict=True):
+    progress = tqdm(
+        zip(folds, features, strict=True), total=len(folds), desc="folds", leave=False, disable=len(folds) < 50
+    )
+    for f, s in progress:
         model = clone(classifier).fit(s.train, y[f.train])
         pred = np.asarray(model.predict(s.test)).astype(str)
         proba = np.zeros((f.test.size, classes.size))

@@ -20,6 +20,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 from sensorbot.spectra.evaluation.folds import Fold
 from sensorbot.spectra.features.pca import check_component_request, n_components_for_variance, orient_by_scores
@@ -54,7 +55,8 @@ def fold_pca_scores(
     for i, fold in enumerate(folds):
         by_size[fold.train.size].append(i)
     results: list[FoldScores | None] = [None] * len(folds)
-    for m, members in by_size.items():
+    groups = tqdm(by_size.items(), desc="fold PCA", leave=False, disable=len(folds) < 50)
+    for m, members in groups:
         check_component_request(n_components, m, p)
         train_idx = np.stack([folds[i].train for i in members])  # (B, m)
         K_tt = K[train_idx[:, :, None], train_idx[:, None, :]]  # (B, m, m)
