@@ -43,7 +43,8 @@ def test_raman_evaluate_rampp_water_split(tmp_path: Path) -> None:
     table = pd.read_csv(tmp_path / "predictions.tsv", sep="\t")
     assert (table["water"] == "SW").all() and len(table) == 54
     assert np.isclose(table["correct"].mean(), metrics["accuracy"])
-    assert (tmp_path / "figures" / "pie_charts.png").stat().st_size > 0
+    for figure in ("evaluation_pie_charts.png", "evaluation_confusion_matrix.png"):
+        assert (tmp_path / "figures" / figure).stat().st_size > 0
     confusion = pd.read_csv(tmp_path / "confusion_matrix.tsv", sep="\t", index_col=0)
     assert confusion.to_numpy().sum() == 54
 

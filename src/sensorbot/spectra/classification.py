@@ -171,7 +171,8 @@ def log_evaluation(
     ctx: Any, result: CrossValidation, data: SpectralSet, failures: Mapping[int, str], title: str
 ) -> dict[str, float]:
     """Write the evaluation artifacts (predictions, confusion matrix, per-fold and per-group tables,
-    pie charts, failures) and return the flat metrics."""
+    failures), log the standard plots (confusion matrix and per-group pie charts, seed Fig. 3.5) and
+    return the flat metrics."""
     metrics = tables.metrics(result)
     metrics["n_spectra"] = float(len(data) + len(failures))
     metrics["n_preprocessing_failures"] = float(len(failures))
@@ -183,11 +184,10 @@ def log_evaluation(
     if failures:
         frame = pd.DataFrame({"index": list(failures), "reason": list(failures.values())})
         ctx.log_text(frame.to_csv(sep="\t", index=False), "preprocessing_failures.tsv")
-    import matplotlib.pyplot as plt
+    from sensorbot.spectra.plots.evaluation import log_evaluation_plots
 
-    figure = tables.pie_charts(result, title)
-    ctx.log_figure(figure, "pie_charts.png")
-    plt.close(figure)
+    tested = result.tested
+    log_evaluation_plots(ctx, result.labels[tested], result.predicted[tested], list(result.classes))
     return metrics
 
 

@@ -1,12 +1,10 @@
-"""Results of a cross-validation: metrics, the seed's per-group accuracy table, predictions, pie charts.
+"""Results of a cross-validation: metrics, the seed's per-group accuracy table, predictions, per-fold rows.
 
 Seed §3.5.4: results per spectrum and per group, summarised in pie charts (Figure 3.5) or saved to a
 tab-delimited text file; §3.6 Tables 3.2–3.4: one row per classifier, one accuracy column per group.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -98,35 +96,3 @@ def per_fold_frame(result: CrossValidation) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
-
-
-def pie_charts(result: CrossValidation, title: str = "") -> Any:
-    """One pie per true group: how its spectra were classified (the seed's Figure 3.5)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    tested = result.tested
-    groups = np.unique(result.labels[tested])
-    colours = {c: plt.cm.tab20(i % 20) for i, c in enumerate(result.classes)}
-    cols = min(4, groups.size)
-    rows = int(np.ceil(groups.size / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
-    for ax in axes.ravel()[groups.size :]:
-        ax.set_axis_off()
-    for ax, group in zip(axes.ravel(), groups, strict=False):
-        predicted = result.predicted[tested][result.labels[tested] == group]
-        names, counts = np.unique(predicted, return_counts=True)
-        ax.pie(
-            counts,
-            labels=[f"{n} ({c})" for n, c in zip(names, counts, strict=True)],
-            colors=[colours[n] for n in names],
-            autopct="%1.0f%%",
-            startangle=90,
-        )
-        ax.set_title(f"{group}: {100 * np.mean(predicted == group):.1f}% correct", fontsize=9)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return fig
