@@ -47,12 +47,23 @@ def ramanchada2(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def best_of(repeats: int, func) -> float:  # noqa: ANN001 - any callable
-    times = []
+    """Best wall time (s) of ``repeats`` calls."""
+    return best_of_both(repeats, func)[0]
+
+
+def best_of_both(repeats: int, func) -> tuple[float, float]:  # noqa: ANN001 - any callable
+    """Best wall time and best CPU time of this process (s) of ``repeats`` calls.
+
+    On a shared, loaded machine the wall time mostly measures the other processes; the CPU time of a
+    single-threaded run is what the code costs.
+    """
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         func()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return min(wall), min(cpu)
 
 
 def main() -> None:
@@ -74,8 +85,9 @@ def bench(label: str, X: np.ndarray, axis: np.ndarray, chain: dict, repeats: int
         steps = [dict(s, n_jobs=jobs) if s["name"] == "adaptive_minmax" else s for s in chain["steps"]]
         pipe = Pipeline.from_config({"steps": steps})
         with threadpool_limits(limits=1, user_api="blas"):
-            seconds = best_of(repeats, lambda p=pipe: p.fit_transform(X, axis))
-        print(f"default chain (adaptive_minmax n_jobs={jobs:2d}): {X.shape[0] / seconds:8.0f} spectra/s")
+            seconds, cpu = best_of_both(repeats, lambda p=pipe: p.fit_transform(X, axis))
+        line = f"default chain (adaptive_minmax n_jobs={jobs:2d}): {X.shape[0] / seconds:8.0f} spectra/s"
+        print(line + (f"  (CPU time: {X.shape[0] / cpu:6.0f} spectra/s)" if jobs == 1 else ""))
     pipe = Pipeline.from_config(chain)
     current = X
     for step in pipe.steps_:
@@ -86,9 +98,12 @@ def bench(label: str, X: np.ndarray, axis: np.ndarray, chain: dict, repeats: int
     ours = {}
     for jobs in (1, -1):
         with threadpool_limits(limits=1, user_api="blas"):
-            seconds = best_of(repeats, lambda j=jobs: adaptive_minmax(X, axis, n_jobs=j))
+            seconds, cpu = best_of_both(repeats, lambda j=jobs: adaptive_minmax(X, axis, n_jobs=j))
         ours[jobs] = X.shape[0] / seconds
-        print(f"adaptive_minmax ours (n_jobs={jobs:2d}):       {ours[jobs]:8.0f} spectra/s")
+        if jobs == 1:
+            ours_cpu = X.shape[0] / cpu
+        line = f"adaptive_minmax ours (n_jobs={jobs:2d}):       {ours[jobs]:8.0f} spectra/s"
+        print(line + (f"  (CPU time: {ours_cpu:6.0f} spectra/s)" if jobs == 1 else ""))
     try:
         from pybaselines import Baseline
     except ImportError:
@@ -97,10 +112,13 @@ def bench(label: str, X: np.ndarray, axis: np.ndarray, chain: dict, repeats: int
     peer_rows = X[:peer_n]
     fitter = Baseline(axis)
     with threadpool_limits(limits=1, user_api="blas"):
-        seconds = best_of(1, lambda: [fitter.adaptive_minmax(row) for row in peer_rows])
-    peer = peer_rows.shape[0] / seconds
-    print(f"adaptive_minmax pybaselines (looped):  {peer:8.0f} spectra/s")
-    print(f"ratio ours/pybaselines: {ours[1] / peer:.1f}x (1 thread), {ours[-1] / peer:.1f}x (all cores)")
+        seconds, cpu = best_of_both(2, lambda: [fitter.adaptive_minmax(row) for row in peer_rows])
+    peer, peer_cpu = peer_rows.shape[0] / seconds, peer_rows.shape[0] / cpu
+    print(f"adaptive_minmax pybaselines (looped):  {peer:8.0f} spectra/s  (CPU time: {peer_cpu:6.0f} spectra/s)")
+    print(
+        f"ratio ours/pybaselines: {ours[1] / peer:.1f}x (1 thread), {ours[-1] / peer:.1f}x (all cores), "
+        f"{ours_cpu / peer_cpu:.1f}x (CPU time, 1 thread)"
+    )
 
 
 if __name__ == "__main__":

@@ -98,11 +98,14 @@ def _max_of_fits(
     max_iter: int,
     stable_iterations: int,
     n_jobs: int,
+    basis_order: int | None = None,
 ) -> np.ndarray:
     """``out[i] = max(out[i], plain fits of row i)``: fit ``s`` of row ``i`` has ``ks[i, s]`` basis
     functions (order + 1; ≤ 0: none) and pinned end points where ``constrained[i, s]``. Returns the
     iterations ``(n, n_fits)``. All orders share one nested orthonormal basis: the first ``k`` columns
-    of the QR factor of the highest order's Vandermonde matrix span the polynomials of order ``k − 1``.
+    of the QR factor of the Vandermonde matrix of ``basis_order`` (default: the highest order in ``ks``)
+    span the polynomials of order ``k − 1``. A fixed ``basis_order`` makes a row's result independent
+    of the other rows in the batch.
     """
     from sensorbot.spectra.preprocessing._minmax import max_of_fits
 
@@ -110,7 +113,7 @@ def _max_of_fits(
     iterations = np.zeros(ks.shape, dtype=np.int64)
     if n == 0 or not (ks > 0).any():
         return iterations
-    B = basis(wavenumbers, int(ks.max()) - 1)
+    B = basis(wavenumbers, int(ks.max()) - 1 if basis_order is None else basis_order)
     inv_norm = np.ascontiguousarray(1.0 / np.sqrt(np.cumsum(B.Q**2, axis=1).T))
     QT = np.zeros((max(8, B.order + 1), p))  # the fused kernels read 4 or 8 rows
     QT[: B.order + 1] = B.QT
@@ -233,7 +236,11 @@ def adaptive_minmax(
     if idx.size == 0:
         return AdaptiveMinmaxResult(background, fs, chosen, failures)
     Yk = Y[idx] if idx.size < n else Y
-    f_fs, _ = minmax_fits(Yk, wavenumbers, fs_fit_order, False, weighted=False, **kw)
+    # One basis for every fit of the call: a spectrum's result does not depend on its batch.
+    top = max(max(orders) + 1, fs_fit_order)
+    f_fs = np.full(Yk.shape, -np.inf)
+    fs_ks = np.full((Yk.shape[0], 1), fs_fit_order + 1)
+    _max_of_fits(Yk, wavenumbers, fs_ks, np.zeros(fs_ks.shape, bool), f_fs, max_iter, stable_iterations, n_jobs, top)
     resid = np.ptp(Yk - f_fs, axis=1)
     # A residual at rounding level (the spectrum is the polynomial) counts as no signal at all.
     flat = resid <= 1e-12 * span[idx]
@@ -257,7 +264,7 @@ def adaptive_minmax(
         constrained = np.tile([False, True, False, True], (order.size, 1))
         ks[:, 0] = np.where(order == fs_fit_order, 0, ks[:, 0])
         ks[:, 2] = np.where(order + 1 == fs_fit_order, 0, ks[:, 2])
-        _max_of_fits(Yk, wavenumbers, ks, constrained, bg, max_iter, stable_iterations, n_jobs)
+        _max_of_fits(Yk, wavenumbers, ks, constrained, bg, max_iter, stable_iterations, n_jobs, top)
     background[idx] = bg
     fs[idx] = ratio
     chosen[idx] = order
