@@ -4,9 +4,11 @@ One process, 1,000 spectra x 1,310 points of two kinds: synthetic (pseudo-Voigt 
 exponential fluorescence, noise, spikes; the background_benchmark generator) and the ramanchada2 raw
 spectra interpolated onto 1,310 points over 200..1900 cm^-1 and tiled to 1,000 rows. Prints spectra/s
 of the default chain (``conf/preprocess/default.yaml``) and of each step, and adaptive minmax alone:
-ours (batched, BLAS pinned to one thread per worker) against pybaselines' ``adaptive_minmax`` looped
-over the same spectra, as a ratio. Goals (issue 4, on a 2-core machine): default chain >= 1,000
-spectra/s; ours >= 5x pybaselines. Not a test: numbers depend on the machine and its load.
+ours (the compiled kernel, chunks of spectra in threads for ``n_jobs=-1``) against pybaselines'
+``adaptive_minmax`` looped over the same spectra, as a ratio. Single-threaded lines also give the rate
+from this process's CPU time, which a loaded shared machine distorts far less than wall time. Goals
+(issue 4, on a 2-core machine): default chain >= 1,000 spectra/s; ours >= 5x pybaselines. Not a test:
+numbers depend on the machine and its load.
 
     .venv/bin/python benchmarks/preprocess.py [--n 1000] [--peer-n 300] [--repeats 3]
 """
