@@ -25,7 +25,7 @@ import numpy as np
 
 from sensorbot.devices.emulator import EmulatedDevice, emulator
 from sensorbot.devices.line_protocol import DeviceRefused, break_checksum, decode_reply, encode_line
-from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink
+from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink, open_link
 from sensorbot.registry import DEVICE
 
 log = logging.getLogger(__name__)
@@ -179,16 +179,7 @@ class AesopRobot:
         self.velocity_limits = np.empty(0)
 
     def connect(self) -> None:
-        if not self.url:
-            raise ValueError("device.url is empty: give a serial port, a socket:// URL or an emulator's pty")
-        self.link = SerialLink(
-            self.url,
-            timeout_s=self.timeout_s,
-            reconnect_attempts=self.reconnect_attempts,
-            backoff_initial_s=self.backoff_initial_s,
-            backoff_max_s=self.backoff_max_s,
-        )
-        self.link.open()
+        self.link = open_link(self)
         model, n = self.command("INFO?").split()
         self.model, self.n_joints = model, int(n)
         self.limits = np.array(self.command("LIMITS?").split(), dtype=float).reshape(self.n_joints, 2)

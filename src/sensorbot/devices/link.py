@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import serial
 
@@ -207,3 +208,23 @@ class SerialLink:
             port.reset_input_buffer()
         except (serial.SerialException, OSError) as exc:
             raise DeviceDisconnected(f"{self.url}: {exc}") from exc
+
+
+def open_link(driver: Any, baudrate: int | None = None) -> SerialLink:
+    """Open the reconnecting link of a driver from its ``url``, ``timeout_s`` and backoff settings.
+
+    Every driver keeps these under the same attribute names (its config parameters); ``baudrate``
+    defaults to the driver's own ``baudrate`` attribute, or 115200 where it has none.
+    """
+    if not driver.url:
+        raise ValueError("device.url is empty: give a serial port, a socket:// URL or an emulator's pty")
+    link = SerialLink(
+        driver.url,
+        baudrate=baudrate or getattr(driver, "baudrate", 115200),
+        timeout_s=driver.timeout_s,
+        reconnect_attempts=driver.reconnect_attempts,
+        backoff_initial_s=driver.backoff_initial_s,
+        backoff_max_s=driver.backoff_max_s,
+    )
+    link.open()
+    return link

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from sensorbot.devices.emulator import EmulatedDevice, emulator
-from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink
+from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink, open_link
 from sensorbot.registry import DEVICE
 
 log = logging.getLogger(__name__)
@@ -277,17 +277,7 @@ class MicroScribeArm:
         self._timer_wraps = 0
 
     def connect(self) -> None:
-        if not self.url:
-            raise ValueError("device.url is empty: give a serial port, a socket:// URL or an emulator's pty")
-        self.link = SerialLink(
-            self.url,
-            baudrate=self.baudrate,
-            timeout_s=self.timeout_s,
-            reconnect_attempts=self.reconnect_attempts,
-            backoff_initial_s=self.backoff_initial_s,
-            backoff_max_s=self.backoff_max_s,
-        )
-        self.link.open()
+        self.link = open_link(self)
         self._sign_on()
 
     def _sign_on(self) -> None:

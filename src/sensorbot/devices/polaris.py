@@ -40,7 +40,7 @@ import numpy as np
 
 from sensorbot.devices.checksums import crc16_arc
 from sensorbot.devices.emulator import EmulatedDevice, emulator
-from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink
+from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink, open_link
 from sensorbot.registry import DEVICE
 
 log = logging.getLogger(__name__)
@@ -494,17 +494,7 @@ class PolarisTracker:
         self.retried = 0
 
     def connect(self) -> None:
-        if not self.url:
-            raise ValueError("device.url is empty: give a serial port, a socket:// URL or an emulator's pty")
-        self.link = SerialLink(
-            self.url,
-            baudrate=self.baudrate,
-            timeout_s=self.timeout_s,
-            reconnect_attempts=self.reconnect_attempts,
-            backoff_initial_s=self.backoff_initial_s,
-            backoff_max_s=self.backoff_max_s,
-        )
-        self.link.open()
+        self.link = open_link(self)
         self._setup()
 
     def _setup(self) -> None:

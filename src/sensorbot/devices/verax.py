@@ -38,7 +38,7 @@ from sensorbot.devices.line_protocol import (
     encode_line,
     read_array,
 )
-from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink
+from sensorbot.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout, ProtocolError, SerialLink, open_link
 from sensorbot.registry import DATASET, DEVICE, build
 
 log = logging.getLogger(__name__)
@@ -257,16 +257,7 @@ class VeraxSpectrometer:
         self._laser_on = False
 
     def connect(self) -> None:
-        if not self.url:
-            raise ValueError("device.url is empty: give a serial port, a socket:// URL or an emulator's pty")
-        self.link = SerialLink(
-            self.url,
-            timeout_s=self.timeout_s,
-            reconnect_attempts=self.reconnect_attempts,
-            backoff_initial_s=self.backoff_initial_s,
-            backoff_max_s=self.backoff_max_s,
-        )
-        self.link.open()
+        self.link = open_link(self)
         self._setup()
 
     def _setup(self) -> None:
