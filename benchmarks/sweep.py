@@ -3,9 +3,11 @@
 
     .venv/bin/python benchmarks/sweep.py [--jobs 12] [extra overrides ...]
 
-Each job is a short real experiment (default: the raman_baseline slice with an SVM on a 0.5 cm^-1 axis),
-seeded 1..N. BLAS is pinned to one thread per process for both launchers, so the comparison is
-between running jobs one after another and two at a time, not between thread pools.
+Each job is a short real experiment (default: the noisy MicroScribe calibration with the seed's
+Nelder-Mead technique, about 12 s of computation), seeded 1..N. A job much shorter than a worker's
+start-up (importing sensorbot, mlflow, torch: several seconds) cannot gain from parallel workers. BLAS
+is pinned to one thread per process for both launchers, so the comparison is between running jobs one
+after another and two at a time, not between thread pools.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_JOB = ["experiment=raman_baseline", "classifier=svm", "task.step=0.5"]
+DEFAULT_JOB = ["experiment=calibration_noisy", "robot=microscribe_g2x", "calibration=fixed_point_nm"]
 
 
 def sweep(launcher: list[str], jobs: int, extra: list[str], root: Path) -> float:
