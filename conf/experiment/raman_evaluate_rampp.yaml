@@ -5,12 +5,10 @@ defaults:
   - raman_evaluate
   - override /dataset: rampp
   - override /evaluator: rampp_water
+  # RaMPP spectra are already processed (scaled 0..1); standard normal variate evens out the sea-water spectra.
+  - override /preprocess: snv
   - _self_
 
-# RaMPP spectra are already processed (scaled 0..1); standard normal variate evens out the sea-water spectra.
-preprocess:
-  steps:
-    - name: snv
 task:
   resample:           # the spectra share one axis; crop the unused ends (cm^-1)
     start: 200.0
