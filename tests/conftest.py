@@ -56,8 +56,9 @@ def run_app(
 ) -> AppResult:
     """Run ``python -m sensorbot.app`` with its store under ``root``; returns the result."""
     out = root / ("multirun" if multirun else "out")
+    given = dict(o.split("=", 1) for o in overrides if "=" in o)
+    out = Path(given.get("hydra.sweep.dir" if multirun else "hydra.run.dir", out))
     defaults = [f"tracking.root={root / 'runs'}", f"hydra.run.dir={out}", f"hydra.sweep.dir={out}"]
-    given = {o.split("=", 1)[0] for o in overrides}
     args = [
         python,
         "-m",
