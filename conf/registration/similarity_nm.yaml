@@ -1,5 +1,7 @@
 # The seed's registration (§5.4.6): Nelder-Mead on the mean distance (Eq. 5.14) over
-# (dx, dy, dz, phi, theta, psi, s), restarted from its result until it stops improving.
+# (dx, dy, dz, phi, theta, psi, s), restarted from its result until it stops improving. The search
+# starts at the closed-form (Umeyama) solution and steps the rotation as a rotation vector, away
+# from the z-y'-z'' gimbal lock at the identity; the result is reported in the seed's angles.
 name: similarity_nm
 initial_step_mm: 10.0
 initial_step_rad: 0.1

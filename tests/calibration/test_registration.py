@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 from scipy.spatial.transform import Rotation
 
 from sensorbot.calibration.registration import Similarity, similarity_from_parameters
-from sensorbot.registry import REGISTRATION, ConfigError, build
+from sensorbot.registry import REGISTRATION, ROBOT_MODEL, ConfigError, build
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
 def known_similarity(rng: np.random.Generator) -> Similarity:
@@ -92,3 +97,36 @@ def test_nelder_mead_minimises_the_mean_distance_at_least_as_well_as_the_closed_
             return mean_registration_distance(x, base, target)
 
         assert f(a) <= f(c) + 1e-9
+
+
+def test_nelder_mead_ends_at_a_minimum_for_a_model_already_in_the_target_frame() -> None:
+    """The floor's case: noisy AESOP readings of the true model, so the answer is near the identity.
+
+    A simplex started at the identity in z-y'-z'' angles sits at the gimbal lock and stalled up to
+    0.14 mm above the minimum on these points; no step of any of the seven parameters may lower
+    the mean distance of the result.
+    """
+    robot = build(ROBOT_MODEL, yaml.safe_load((CONF / "robot" / "aesop1000.yaml").read_text())).robot
+    nm = build(REGISTRATION, {"name": "similarity_nm"})
+
+    def mean_distance(sim: Similarity, base: np.ndarray, target: np.ndarray) -> float:
+        return float(np.mean(np.linalg.norm(sim.apply(base) - target, axis=1)))
+
+    for seed in (4, 25, 28):
+        rng = np.random.default_rng(seed)
+        q = robot.random_configurations(rng, 7)
+        target = robot.positions(q)
+        base = robot.positions(q + rng.uniform(-1, 1, q.shape) * robot.joint_noise_scale(1e-3, 1.0))
+        sim = nm.register(base, target)
+        best = mean_distance(sim, base, target)
+        for k in range(7):
+            for step in (-1.0, 1.0):
+                t, rot, scale = sim.translation.copy(), sim.rotation, sim.scale
+                if k < 3:
+                    t[k] += step * 1e-3
+                elif k < 6:
+                    rot = Rotation.from_rotvec(np.eye(3)[k - 3] * step * 1e-5).as_matrix() @ rot
+                else:
+                    scale *= 1 + step * 1e-5
+                moved = Similarity(rotation=rot, translation=t, scale=scale)
+                assert mean_distance(moved, base, target) >= best - 1e-9, (seed, k, step)

@@ -5,7 +5,11 @@ Eq. 2.6). Two registered ``registration`` components:
 
 - ``similarity_nm`` — the seed's algorithm (§5.4.6): Nelder–Mead on the mean distance between the
   transformed base points and the target points (Eq. 5.14, 5.18), restarted from its own result
-  until it no longer improves.
+  until it no longer improves. It starts from the closed-form solution and searches rotation
+  increments as a rotation vector (the reported parameters are still the seed's z-y'-z'' angles):
+  started at the identity in Euler angles, the simplex sits at the gimbal lock θ = 0 and can stall
+  a few per cent above the minimum, which also favours a model that is already in the target
+  frame (the true model of the floor) over one that is not.
 - ``umeyama`` — the closed-form least-squares similarity (Umeyama 1991).
 """
 
@@ -175,15 +179,24 @@ class NelderMeadRegistration(Registration):
     def register(self, base: np.ndarray, target: np.ndarray) -> Similarity:
         check_registration_points(base, target)
         base, target = np.asarray(base, dtype=float), np.asarray(target, dtype=float)
-        x = np.concatenate([target.mean(axis=0) - base.mean(axis=0), [0.0, 0.0, 0.0, 1.0]])
+        start = umeyama(base, target)
+
+        def transform(x: np.ndarray) -> Similarity:
+            # x = (translation, rotation vector of the increment on the start rotation, scale).
+            rotation = Rotation.from_rotvec(x[3:6]).as_matrix() @ start.rotation
+            return Similarity(rotation=rotation, translation=x[:3], scale=float(x[6]))
+
+        def objective(x: np.ndarray) -> float:
+            return float(np.mean(np.linalg.norm(transform(x).apply(base) - target, axis=1)))
+
+        x = np.concatenate([start.translation, [0.0, 0.0, 0.0, start.scale]])
         steps = np.array([self.initial_step_mm] * 3 + [self.initial_step_rad] * 3 + [self.initial_step_scale])
-        best = mean_registration_distance(x, base, target)
+        best = objective(x)
         for _ in range(self.max_restarts):
             simplex = np.vstack([x, x + np.diag(steps)])
             res = minimize(
-                mean_registration_distance,
+                objective,
                 x,
-                args=(base, target),
                 method="Nelder-Mead",
                 options={
                     "initial_simplex": simplex,
@@ -198,4 +211,4 @@ class NelderMeadRegistration(Registration):
                 x, best = res.x, float(res.fun)
             if improvement < self.restart_tolerance_mm:
                 break
-        return similarity_from_parameters(x)
+        return transform(x)
