@@ -7,7 +7,7 @@ import pytest
 
 from sensorbot.spectra.preprocessing.polynomial import AdaptiveMinmax, adaptive_minmax, fs_order
 
-from .conftest import REFERENCE_FS, ReferenceCase
+from .conftest import NAMES, REFERENCE_FS, ReferenceCase, load_case
 
 BOUND = 1e-6  # of each spectrum's range (issue 4)
 
@@ -21,19 +21,24 @@ def test_plain_matches_reference(reference_case: ReferenceCase) -> None:
     assert np.abs(result.background[0] - c.plain).max() <= BOUND * c.span
 
 
-@pytest.mark.parametrize(
-    "variant",
-    [
-        "plain",
-        pytest.param(
-            "weighted",
-            marks=pytest.mark.xfail(reason="weighted schedule reconstructed, not exact (see below)", strict=True),
-        ),
-    ],
-)
+# ac08's order-4 constrained weighted fit runs 56 iterations (the others 23-36) through a cycle of
+# two point sets; ours ends 9.5e-6 of the range from the reference there.
+AC08_CYCLE = pytest.mark.xfail(reason="ac08 order-4 constrained weighted fit: 9.5e-6 of range", strict=True)
+
+
+def _weighted_case(name: str) -> str | pytest.param:
+    return pytest.param(name, marks=AC08_CYCLE) if name == "ac08-30-1-newlens" else name
+
+
+WEIGHTED_CASES = [_weighted_case(n) for n in NAMES]
+
+
+@pytest.mark.parametrize("variant", ["plain", "weighted"])
 def test_batched_fast_path_matches_reference(reference_case: ReferenceCase, variant: str) -> None:
     """Many scaled/shifted copies in one batch (several chunks, two threads) all meet the bound."""
     c = reference_case
+    if variant == "weighted" and c.name == "ac08-30-1-newlens":
+        pytest.xfail("ac08 order-4 constrained weighted fit: 9.5e-6 of range")
     rng = np.random.default_rng(7)
     scale = rng.uniform(0.2, 5.0, 150)
     offset = rng.uniform(-1000.0, 1000.0, 150)
@@ -43,24 +48,26 @@ def test_batched_fast_path_matches_reference(reference_case: ReferenceCase, vari
     err = np.abs(result.background - expected).max(axis=1) / (scale * c.span)
     assert err.max() <= BOUND
     assert (result.order == REFERENCE_FS[c.name][1]).all()
+    fs = REFERENCE_FS[c.name][0]
+    np.testing.assert_allclose(result.fs_ratio, fs, atol=5e-4 if fs > 1 else 5e-5)
 
 
-@pytest.mark.xfail(reason="the reference's weight schedule is not published; ours is a reconstruction", strict=True)
-def test_weighted_matches_reference_exactly(reference_case: ReferenceCase) -> None:
-    c = reference_case
+@pytest.mark.parametrize("name", WEIGHTED_CASES)
+def test_weighted_matches_reference(name: str) -> None:
+    c = load_case(name)
     result = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True)
+    fs, order = REFERENCE_FS[c.name]
+    assert result.fs_ratio[0] == pytest.approx(fs, abs=5e-4 if fs > 1 else 5e-5)
+    assert result.order[0] == order
     assert np.abs(result.background[0] - c.weighted).max() <= BOUND * c.span
 
 
-def test_weighted_reconstruction_is_close_to_reference(reference_case: ReferenceCase) -> None:
-    """What the reconstruction achieves: same order, same touching points, within 0.15 % of the range."""
-    c = reference_case
-    result = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True)
-    assert result.order[0] == REFERENCE_FS[c.name][1]
-    assert np.abs(result.background[0] - c.weighted).max() <= 1.5e-3 * c.span
-    np.testing.assert_array_equal(result.background[0] <= c.intensities, c.weighted <= c.intensities)
-    plain = adaptive_minmax(c.intensities[None], c.wavenumbers).background[0]
-    assert np.mean(result.background[0] <= c.intensities) > np.mean(plain <= c.intensities)
+def test_weighted_ac08_is_close_to_reference() -> None:
+    """The one weighted fit not reproduced exactly stays within 2e-5 of the range, same touching points."""
+    c = load_case("ac08-30-1-newlens")
+    bg = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True).background[0]
+    assert np.abs(bg - c.weighted).max() <= 2e-5 * c.span
+    np.testing.assert_array_equal(bg <= c.intensities, c.weighted <= c.intensities)
 
 
 def test_weighted_batch_equals_per_spectrum(reference_cases: list[ReferenceCase]) -> None:

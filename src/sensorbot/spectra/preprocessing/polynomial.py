@@ -20,14 +20,18 @@ iteration in coefficient space of one nested orthonormal basis, evaluating per i
 whose side of the fit can change, all four fits of a spectrum in one call, chunks of spectra in threads.
 
 The **weighted** variant (seed §3.5.3: "weights certain points to reduce the likelihood of the
-estimated background having a higher intensity than the spectrum") re-weights, at each iteration, the
-points where the fit lies above the spectrum, as if they were repeated in the least-squares problem:
-see :func:`minmax_fits` for the weight schedule. The reference's exact schedule is not published (the
-shared README only outlines it), and this one is our reconstruction: on the three WSU spectra it ends
-on the same points touching the spectrum as the reference (the fraction of background points below
-the spectrum is identical: 0.9962, 0.9975, 0.9954) but differs by up to 0.068 %, 0.13 % and 0.077 % of
-the spectrum's range, because the polynomial directions that the touching points no longer constrain
-are set by the early iterations' weights. The plain variant is exact (~1e-10) and is the default.
+estimated background having a higher intensity than the spectrum") repeats, in each fit after the
+first, the points where the previous fit lay above the spectrum ``round(f · p)`` extra times (``p``
+points). The fraction ``f`` is 3 % and doubles after every fit that leaves that set of points
+unchanged; a fit that changes it sets ``f`` back to 3 %. A fit stops when its set equals the one
+before and its own ``f`` exceeds 50 % (so the last fit of a settled set repeats its points
+``round(0.96 p)`` times), besides the count rule and ``max_iter`` of the plain fit. This schedule was
+recovered by forensics on the reference backgrounds (each is the point-wise maximum of four
+polynomials, recovered exactly by least squares where each dominates): it reproduces 11 of the 12
+reference fits to ~1e-10 of the range (mg-1 and sc06 backgrounds 3e-10 and 9e-11). The exception is
+ac08's order-4 constrained fit, the only one running past 50 iterations (56) through a cycle of two
+point sets: it differs by 9.5e-6 of the range (the shared README mentions weights raised "after
+50/100/150 iterations"; no such rule we tried reproduces it).
 
 **modpoly / imodpoly** (Lieber & Mahadevan-Jansen 2003; Gan et al. 2006; Zhao et al. 2007) follow
 pybaselines' definitions and stopping rules (relative change of the baseline, resp. of the residual
@@ -52,11 +56,12 @@ from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
 FS_THRESHOLDS = (0.2, 0.75, 8.5, 55.0, 240.0)
 FS_ORDERS = (1, 2, 3, 4, 5, 6)
 
-# Weighted variant: repeats of each point where the fit lies above the spectrum, as fractions of the
-# number of points: the starting weight, the floor raised after 50/100/150 iterations, and the cap.
-WEIGHT_START = 0.01
-WEIGHT_STAGES = ((50, 0.02), (100, 0.03), (150, 0.04))
-WEIGHT_CAP = 0.5
+# Weighted variant: the points where the fit lies above the spectrum count 1 + round(f·p) times in the
+# next fit (p points); f starts at WEIGHT_START, doubles while that set of points stays the same and
+# falls back to WEIGHT_START when it changes; the iteration ends when the set stayed the same after a
+# fit with f > WEIGHT_STOP.
+WEIGHT_START = 0.03
+WEIGHT_STOP = 0.5
 
 
 def minmax_fits(
@@ -74,10 +79,10 @@ def minmax_fits(
 
     ``fits`` ``(n, p)``: the last fit of each spectrum; ``iterations`` ``(n,)``: fits done. See the
     module docs for the iteration and stopping rule. ``weighted``: points where the previous fit lay
-    above the spectrum count ``1 + r`` times in the next fit; ``r`` doubles (up to ``WEIGHT_CAP`` · p)
-    whenever that set of points is the same as in the iteration before and otherwise falls back to
-    the current stage value: ``WEIGHT_START`` · p, raised by ``WEIGHT_STAGES`` after 50/100/150
-    iterations.
+    above the spectrum count ``1 + round(f · p)`` times in the next fit; the fraction ``f`` starts at
+    ``WEIGHT_START``, doubles whenever that set of points is the same as after the fit before and
+    otherwise falls back to ``WEIGHT_START``; the iteration also ends when the set stayed the same
+    after a fit with ``f > WEIGHT_STOP``.
     """
     n = Y.shape[0]
     if weighted:
@@ -148,33 +153,37 @@ def _weighted_fits(
         return fits, iterations
 
     def work(rows: slice) -> None:
-        y_all = Y[rows]
-        m = y_all.shape[0]
+        y = Y[rows]
+        m = y.shape[0]
         active = np.arange(m)
-        y = y_all
         w = y.copy()
         history = np.full((m, stable_iterations), -1, dtype=np.int32)
         above = np.zeros(y.shape, dtype=bool)
-        repeats = np.full(m, np.round(WEIGHT_START * p))
+        frac = np.full(m, WEIGHT_START)
         for it in range(max_iter):
             if constrained:
                 w[:, 0] = y[:, 0]
                 w[:, -1] = y[:, -1]
-            f = B.fit_weighted(w, 1.0 + repeats[:, None] * above)
-            counts = count_rows(y < f)
-            history[active, it % stable_iterations] = counts
-            np.minimum(y, f, out=w)
-            new_above = f > y
-            same = (new_above == above).all(axis=1)
-            floor = np.round(max([WEIGHT_START] + [r for s, r in WEIGHT_STAGES if it + 1 >= s]) * p)
-            repeats = np.where(same, np.minimum(2 * repeats, np.round(WEIGHT_CAP * p)), floor)
-            above = new_above
-            if it + 1 >= stable_iterations:
-                done = (history[active] == counts[:, None]).all(axis=1)
+            if it == 0:
+                f = B.fit(w)
+                same = np.zeros(active.size, dtype=bool)
             else:
-                done = np.zeros(active.size, dtype=bool)
+                # Repeat counts rounded half away from zero (MATLAB's round).
+                repeats = np.floor(frac * p + 0.5)
+                f = B.fit_weighted(w, 1.0 + repeats[:, None] * above)
+            new_above = f > y
+            counts = count_rows(new_above)
+            history[:, it % stable_iterations] = counts
+            np.minimum(y, f, out=w)
+            if it > 0:
+                same = (new_above == above).all(axis=1)
+            done = same & (frac > WEIGHT_STOP)
+            if it + 1 >= stable_iterations:
+                done |= (history == counts[:, None]).all(axis=1)
             if it == max_iter - 1:
                 done[:] = True
+            frac = np.where(same, 2.0 * frac, WEIGHT_START)
+            above = new_above
             if done.any():
                 out = rows.start + active[done]
                 fits[out] = f[done]
@@ -182,8 +191,8 @@ def _weighted_fits(
                 keep = ~done
                 if not keep.any():
                     break
-                active, y, w = active[keep], y[keep], w[keep]
-                above, repeats = above[keep], repeats[keep]
+                active, y, w, history = active[keep], y[keep], w[keep], history[keep]
+                above, frac = above[keep], frac[keep]
 
     run_chunked(work, n, n_jobs)
     return fits, iterations
