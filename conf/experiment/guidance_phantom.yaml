@@ -27,6 +27,9 @@ devices:
 task:
   name: guidance_phantom
   model_uri: null               # an MLflow model from raman_train (runs:/<run id>/model); null = train here
+  # A logged model must cover the spectrometer's 200-3200 cm^-1 axis and scale its input, e.g.
+  #   sensorbot experiment=raman_train preprocess=snv 'task.resample={start: 210, stop: 3190, step: 4, mode: interpolate}'
+  # then task.model_uri=<its run id>; a model on another axis is refused with the two ranges.
   train: {water: [FW, ref]}     # metadata filter: spectra the in-run classifier is trained on
   serve: {water: [SW]}          # spectra the emulated spectrometer serves (held out from training)
   axis_cm1: [210.0, 3190.0, 4.0]  # start, stop, step of the in-run model's axis, cm^-1

@@ -28,6 +28,9 @@ devices:
 task:
   name: guidance_session
   model_uri: null               # an MLflow model from raman_train; null = train here on `train`
+  # A logged model must cover the spectrometer's 200-3200 cm^-1 axis and scale its input, e.g.
+  #   sensorbot experiment=raman_train preprocess=snv 'task.resample={start: 210, stop: 3190, step: 4, mode: interpolate}'
+  # then task.model_uri=<its run id>; a model on another axis is refused with the two ranges.
   train: {water: [FW, ref]}
   serve: {water: [SW]}          # spectra the emulated spectrometer serves
   axis_cm1: [210.0, 3190.0, 4.0]

@@ -68,3 +68,35 @@ def test_hand_held_session_survives_arm_faults_and_replays(sensorbot_app, tmp_pa
     replay = _replay(session.output_dir / "session", tmp_path)
     assert replay["replayed_markers"] == 4 and replay["replay_label_mismatches"] == 0
     assert replay["replay_marker_max_difference_mm"] == 0.0
+
+
+@pytest.mark.slow
+def test_phantom_scan_classifies_with_a_model_logged_by_raman_train(sensorbot_app, tmp_path):
+    """The scan loads the classifier by run id from the store (issue 8: model URI in the config)."""
+    # A model on RaMPP's own axis cannot classify the spectrometer's 200-3200 cm^-1 spectra: refused by name.
+    raw = sensorbot_app("experiment=raman_train", "preprocess=snv", f"hydra.run.dir={tmp_path / 'raw'}")
+    assert raw.returncode == 0, raw.output[-3000:]
+    refused = sensorbot_app(
+        "experiment=guidance_phantom", f"task.model_uri={raw.run_id}", f"hydra.run.dir={tmp_path / 'refused'}"
+    )
+    assert refused.returncode == 1
+    assert "IncompatibleAxis" in refused.output and "does not include that range" in refused.output
+
+    trained = sensorbot_app(
+        "experiment=raman_train",
+        "preprocess=snv",
+        "task.resample={start: 210, stop: 3190, step: 4, mode: interpolate}",
+        f"hydra.run.dir={tmp_path / 'train'}",
+    )
+    assert trained.returncode == 0, trained.output[-3000:]
+    scan = sensorbot_app(
+        "experiment=guidance_phantom",
+        f"task.model_uri={trained.run_id}",
+        "task.igtl_port=0",
+        TARGETS,
+        f"hydra.run.dir={tmp_path / 'scan'}",
+    )
+    assert scan.returncode == 0, scan.output[-3000:]
+    assert scan.metrics["n_markers"] == 8 and scan.metrics["marker_accuracy"] >= 0.95
+    session = json.loads((scan.output_dir / "session" / "session.json").read_text())
+    assert trained.run_id in session["model"]
