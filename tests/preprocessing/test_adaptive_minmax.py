@@ -5,40 +5,42 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sensorbot.spectra.preprocessing.polynomial import AdaptiveMinmax, adaptive_minmax, fs_order
+from sensorbot.spectra.preprocessing.polynomial import AdaptiveMinmax, adaptive_minmax, fs_order, minmax_fits
 
 from .conftest import NAMES, REFERENCE_FS, ReferenceCase, load_case
 
 BOUND = 1e-6  # of each spectrum's range (issue 4)
 
 
-def test_plain_matches_reference(reference_case: ReferenceCase) -> None:
-    c = reference_case
-    result = adaptive_minmax(c.intensities[None], c.wavenumbers)
-    fs, order = REFERENCE_FS[c.name]
-    assert result.fs_ratio[0] == pytest.approx(fs, abs=5e-4 if fs > 1 else 5e-5)
-    assert result.order[0] == order
-    assert np.abs(result.background[0] - c.plain).max() <= BOUND * c.span
+# ac08's order-4 constrained weighted fit is the only one of the 12 reference fits that runs past 50
+# iterations (56, through a cycle of two point sets); ours ends 9.5e-6 of the range from it.
+AC08_WEIGHTED = pytest.mark.xfail(reason="ac08 order-4 constrained weighted fit: 9.5e-6 of range", strict=True)
+CASES = [
+    pytest.param(name, variant, marks=AC08_WEIGHTED if (name, variant) == (NAMES[0], "weighted") else ())
+    for variant in ("plain", "weighted")
+    for name in NAMES
+]
 
 
-# ac08's order-4 constrained weighted fit runs 56 iterations (the others 23-36) through a cycle of
-# two point sets; ours ends 9.5e-6 of the range from the reference there.
-AC08_CYCLE = pytest.mark.xfail(reason="ac08 order-4 constrained weighted fit: 9.5e-6 of range", strict=True)
+def _assert_fs_and_order(name: str, fs_ratio: np.ndarray, order: np.ndarray) -> None:
+    fs, expected = REFERENCE_FS[name]
+    np.testing.assert_allclose(fs_ratio, fs, atol=5e-4 if fs > 1 else 5e-5)
+    assert (order == expected).all()
 
 
-def _weighted_case(name: str) -> str | pytest.param:
-    return pytest.param(name, marks=AC08_CYCLE) if name == "ac08-30-1-newlens" else name
+@pytest.mark.parametrize(("name", "variant"), CASES)
+def test_matches_reference(name: str, variant: str) -> None:
+    c = load_case(name)
+    result = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=variant == "weighted")
+    _assert_fs_and_order(name, result.fs_ratio, result.order)
+    expected = c.plain if variant == "plain" else c.weighted
+    assert np.abs(result.background[0] - expected).max() <= BOUND * c.span
 
 
-WEIGHTED_CASES = [_weighted_case(n) for n in NAMES]
-
-
-@pytest.mark.parametrize("variant", ["plain", "weighted"])
-def test_batched_fast_path_matches_reference(reference_case: ReferenceCase, variant: str) -> None:
+@pytest.mark.parametrize(("name", "variant"), CASES)
+def test_batched_fast_path_matches_reference(name: str, variant: str) -> None:
     """Many scaled/shifted copies in one batch (several chunks, two threads) all meet the bound."""
-    c = reference_case
-    if variant == "weighted" and c.name == "ac08-30-1-newlens":
-        pytest.xfail("ac08 order-4 constrained weighted fit: 9.5e-6 of range")
+    c = load_case(name)
     rng = np.random.default_rng(7)
     scale = rng.uniform(0.2, 5.0, 150)
     offset = rng.uniform(-1000.0, 1000.0, 150)
@@ -47,27 +49,44 @@ def test_batched_fast_path_matches_reference(reference_case: ReferenceCase, vari
     result = adaptive_minmax(X, c.wavenumbers, weighted=variant == "weighted", n_jobs=2)
     err = np.abs(result.background - expected).max(axis=1) / (scale * c.span)
     assert err.max() <= BOUND
-    assert (result.order == REFERENCE_FS[c.name][1]).all()
-    fs = REFERENCE_FS[c.name][0]
-    np.testing.assert_allclose(result.fs_ratio, fs, atol=5e-4 if fs > 1 else 5e-5)
-
-
-@pytest.mark.parametrize("name", WEIGHTED_CASES)
-def test_weighted_matches_reference(name: str) -> None:
-    c = load_case(name)
-    result = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True)
-    fs, order = REFERENCE_FS[c.name]
-    assert result.fs_ratio[0] == pytest.approx(fs, abs=5e-4 if fs > 1 else 5e-5)
-    assert result.order[0] == order
-    assert np.abs(result.background[0] - c.weighted).max() <= BOUND * c.span
+    _assert_fs_and_order(name, result.fs_ratio, result.order)
 
 
 def test_weighted_ac08_is_close_to_reference() -> None:
-    """The one weighted fit not reproduced exactly stays within 2e-5 of the range, same touching points."""
-    c = load_case("ac08-30-1-newlens")
+    """The one weighted fit not reproduced exactly: within 1.5e-5 of the range, same touching points."""
+    c = load_case(NAMES[0])
     bg = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True).background[0]
-    assert np.abs(bg - c.weighted).max() <= 2e-5 * c.span
+    assert np.abs(bg - c.weighted).max() <= 1.5e-5 * c.span
     np.testing.assert_array_equal(bg <= c.intensities, c.weighted <= c.intensities)
+
+
+def _weighted_fit_by_repetition(y: np.ndarray, x: np.ndarray, order: int, constrained: bool) -> np.ndarray:
+    """The weighted schedule written literally: the points above the last fit appended round(f·p) times."""
+    p = y.size
+    w, above, frac = y.copy(), None, 0.03
+    for _ in range(200):
+        if constrained:
+            w[0], w[-1] = y[0], y[-1]
+        rows = np.arange(p) if above is None else np.r_[np.arange(p), np.repeat(above, int(frac * p + 0.5))]
+        f = np.polynomial.Polynomial.fit(x[rows], w[rows], order)(x)
+        new = np.flatnonzero(f > y)
+        same = above is not None and np.array_equal(new, above)
+        if same and frac > 0.5:
+            break
+        frac = 2 * frac if same else 0.03
+        above, w = new, np.minimum(y, f)
+    return f
+
+
+@pytest.mark.parametrize(("order", "constrained"), [(2, False), (3, True)])
+def test_weighted_fits_equal_literal_repetition(
+    reference_cases: list[ReferenceCase], order: int, constrained: bool
+) -> None:
+    """The batched weighted kernel equals least squares on literally repeated points (independent path)."""
+    c = reference_cases[2]
+    fits, _ = minmax_fits(c.intensities[None], c.wavenumbers, order, constrained, weighted=True)
+    expected = _weighted_fit_by_repetition(c.intensities, c.wavenumbers, order, constrained)
+    assert np.abs(fits[0] - expected).max() <= 1e-9 * c.span
 
 
 def test_weighted_batch_equals_per_spectrum(reference_cases: list[ReferenceCase]) -> None:
