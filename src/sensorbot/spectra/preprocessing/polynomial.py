@@ -23,15 +23,18 @@ The **weighted** variant (seed §3.5.3: "weights certain points to reduce the li
 estimated background having a higher intensity than the spectrum") repeats, in each fit after the
 first, the points where the previous fit lay above the spectrum ``round(f · p)`` extra times (``p``
 points). The fraction ``f`` is 3 % and doubles after every fit that leaves that set of points
-unchanged; a fit that changes it sets ``f`` back to 3 %. A fit stops when its set equals the one
-before and its own ``f`` exceeds 50 % (so the last fit of a settled set repeats its points
-``round(0.96 p)`` times), besides the count rule and ``max_iter`` of the plain fit. This schedule was
+unchanged; a fit that changes it sets ``f`` back to 3 % (the shared README's "1 %" start does not
+fit the reference). The iteration ends after a fit whose set equals the one before while its own
+``f`` exceeds 50 % (so the last fit of a settled set repeats its points ``round(0.96 p)`` times),
+besides the count rule and ``max_iter`` of the plain fit. This schedule was
 recovered by forensics on the reference backgrounds (each is the point-wise maximum of four
 polynomials, recovered exactly by least squares where each dominates): it reproduces 11 of the 12
 reference fits to ~1e-10 of the range (mg-1 and sc06 backgrounds 3e-10 and 9e-11). The exception is
 ac08's order-4 constrained fit, the only one running past 50 iterations (56) through a cycle of two
-point sets: it differs by 9.5e-6 of the range (the shared README mentions weights raised "after
-50/100/150 iterations"; no such rule we tried reproduces it).
+point sets: it differs by 9.5e-6 of the range. The shared README mentions weights raised "after
+50/100/150 iterations"; no rule we tried reproduces that fit (other start fractions from any
+iteration on, iteration counts carried across the four fits, other doubling/reset/stop rules in the
+cycle, up to three flipped doubling decisions), and none of them is used here.
 
 **modpoly / imodpoly** (Lieber & Mahadevan-Jansen 2003; Gan et al. 2006; Zhao et al. 2007) follow
 pybaselines' definitions and stopping rules (relative change of the baseline, resp. of the residual
