@@ -10,16 +10,7 @@ from sensorbot.spectra.preprocessing.polynomial import AdaptiveMinmax, adaptive_
 from .conftest import NAMES, REFERENCE_FS, ReferenceCase, load_case
 
 BOUND = 1e-6  # of each spectrum's range (issue 4)
-
-
-# ac08's order-4 constrained weighted fit is the only one of the 12 reference fits that runs past 50
-# iterations (56, through a cycle of two point sets); ours ends 9.5e-6 of the range from it.
-AC08_WEIGHTED = pytest.mark.xfail(reason="ac08 order-4 constrained weighted fit: 9.5e-6 of range", strict=True)
-CASES = [
-    pytest.param(name, variant, marks=AC08_WEIGHTED if (name, variant) == (NAMES[0], "weighted") else ())
-    for variant in ("plain", "weighted")
-    for name in NAMES
-]
+CASES = [(name, variant) for variant in ("plain", "weighted") for name in NAMES]
 
 
 def _assert_fs_and_order(name: str, fs_ratio: np.ndarray, order: np.ndarray) -> None:
@@ -52,22 +43,16 @@ def test_batched_fast_path_matches_reference(name: str, variant: str) -> None:
     _assert_fs_and_order(name, result.fs_ratio, result.order)
 
 
-def test_weighted_ac08_is_close_to_reference() -> None:
-    """The one weighted fit not reproduced exactly: within 1.5e-5 of the range, same touching points."""
-    c = load_case(NAMES[0])
-    bg = adaptive_minmax(c.intensities[None], c.wavenumbers, weighted=True).background[0]
-    assert np.abs(bg - c.weighted).max() <= 1.5e-5 * c.span
-    np.testing.assert_array_equal(bg <= c.intensities, c.weighted <= c.intensities)
-
-
-def _weighted_fit_by_repetition(y: np.ndarray, x: np.ndarray, order: int, constrained: bool) -> np.ndarray:
-    """The weighted schedule written literally: the points above the last fit appended round(f·p) times."""
+def _weighted_fit_by_repetition(y: np.ndarray, x: np.ndarray, order: int, constrained: bool) -> tuple[np.ndarray, int]:
+    """The weighted schedule written literally: the points above the last fit appended round(f·p) times,
+    at least round(0.1·p) times after the 50th fit. Returns the last fit and the number of fits."""
     p = y.size
     w, above, frac = y.copy(), None, 0.03
-    for _ in range(200):
+    for n_fits in range(1, 201):
         if constrained:
             w[0], w[-1] = y[0], y[-1]
-        rows = np.arange(p) if above is None else np.r_[np.arange(p), np.repeat(above, int(frac * p + 0.5))]
+        applied = max(frac, 0.1) if n_fits > 50 else frac
+        rows = np.arange(p) if above is None else np.r_[np.arange(p), np.repeat(above, int(applied * p + 0.5))]
         f = np.polynomial.Polynomial.fit(x[rows], w[rows], order)(x)
         new = np.flatnonzero(f > y)
         same = above is not None and np.array_equal(new, above)
@@ -75,17 +60,20 @@ def _weighted_fit_by_repetition(y: np.ndarray, x: np.ndarray, order: int, constr
             break
         frac = 2 * frac if same else 0.03
         above, w = new, np.minimum(y, f)
-    return f
+    return f, n_fits
 
 
-@pytest.mark.parametrize(("order", "constrained"), [(2, False), (3, True)])
+@pytest.mark.parametrize(("case", "order", "constrained"), [(2, 2, False), (2, 3, True), (0, 4, True)])
 def test_weighted_fits_equal_literal_repetition(
-    reference_cases: list[ReferenceCase], order: int, constrained: bool
+    reference_cases: list[ReferenceCase], case: int, order: int, constrained: bool
 ) -> None:
-    """The batched weighted kernel equals least squares on literally repeated points (independent path)."""
-    c = reference_cases[2]
-    fits, _ = minmax_fits(c.intensities[None], c.wavenumbers, order, constrained, weighted=True)
-    expected = _weighted_fit_by_repetition(c.intensities, c.wavenumbers, order, constrained)
+    """The batched weighted kernel equals least squares on literally repeated points (independent path).
+
+    ac08's order-4 constrained fit is the reference fit that runs past 50 fits (the raised weights)."""
+    c = reference_cases[case]
+    fits, iterations = minmax_fits(c.intensities[None], c.wavenumbers, order, constrained, weighted=True)
+    expected, n_fits = _weighted_fit_by_repetition(c.intensities, c.wavenumbers, order, constrained)
+    assert iterations[0] == n_fits
     assert np.abs(fits[0] - expected).max() <= 1e-9 * c.span
 
 

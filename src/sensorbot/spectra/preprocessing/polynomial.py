@@ -22,19 +22,18 @@ whose side of the fit can change, all four fits of a spectrum in one call, chunk
 The **weighted** variant (seed §3.5.3: "weights certain points to reduce the likelihood of the
 estimated background having a higher intensity than the spectrum") repeats, in each fit after the
 first, the points where the previous fit lay above the spectrum ``round(f · p)`` extra times (``p``
-points). The fraction ``f`` is 3 % and doubles after every fit that leaves that set of points
-unchanged; a fit that changes it sets ``f`` back to 3 % (the shared README's "1 %" start does not
-fit the reference). The iteration ends after a fit whose set equals the one before while its own
-``f`` exceeds 50 % (so the last fit of a settled set repeats its points ``round(0.96 p)`` times),
-besides the count rule and ``max_iter`` of the plain fit. This schedule was
-recovered by forensics on the reference backgrounds (each is the point-wise maximum of four
-polynomials, recovered exactly by least squares where each dominates): it reproduces 11 of the 12
-reference fits to ~1e-10 of the range (mg-1 and sc06 backgrounds 3e-10 and 9e-11). The exception is
-ac08's order-4 constrained fit, the only one running past 50 iterations (56) through a cycle of two
-point sets: it differs by 9.5e-6 of the range. The shared README mentions weights raised "after
-50/100/150 iterations"; no rule we tried reproduces that fit (other start fractions from any
-iteration on, iteration counts carried across the four fits, other doubling/reset/stop rules in the
-cycle, up to three flipped doubling decisions), and none of them is used here.
+points, rounded half away from zero). The fraction ``f`` is 3 % and doubles after every fit that
+leaves that set of points unchanged; a fit that changes it sets ``f`` back to 3 % (the shared README's
+"1 %" start does not fit the reference). Fits after the 50th repeat the points at least
+``round(0.1 · p)`` times (``max(f, 10 %)``; the doubling goes on from the unraised ``f``). The iteration
+ends after a fit whose set equals the one before while its own ``f`` exceeds 50 % (so the last fit of
+a settled set repeats its points ``round(0.96 p)`` times), besides the count rule and ``max_iter`` of
+the plain fit. This schedule was recovered by forensics on the reference backgrounds (each is the
+point-wise maximum of four polynomials, recovered by least squares where each dominates); it
+reproduces all 12 reference fits to ~1e-10 of the range (ac08, mg-1 and sc06 backgrounds 1.1e-10,
+3.1e-10, 9.4e-11). Only ac08's order-4 constrained fit runs past 50 iterations (56) and so shows
+the 10 % floor; the README says the weights are raised again after 100 and 150 iterations, which no
+reference fit reaches, so those raises are not known and not applied (the floor stays 10 %).
 
 **modpoly / imodpoly** (Lieber & Mahadevan-Jansen 2003; Gan et al. 2006; Zhao et al. 2007) follow
 pybaselines' definitions and stopping rules (relative change of the baseline, resp. of the residual
@@ -62,9 +61,12 @@ FS_ORDERS = (1, 2, 3, 4, 5, 6)
 # Weighted variant: the points where the fit lies above the spectrum count 1 + round(f·p) times in the
 # next fit (p points); f starts at WEIGHT_START, doubles while that set of points stays the same and
 # falls back to WEIGHT_START when it changes; the iteration ends when the set stayed the same after a
-# fit with f > WEIGHT_STOP.
+# fit with f > WEIGHT_STOP. Fits after the WEIGHT_FLOOR_AFTER-th use at least WEIGHT_FLOOR (the doubling
+# itself goes on from the unfloored f).
 WEIGHT_START = 0.03
 WEIGHT_STOP = 0.5
+WEIGHT_FLOOR_AFTER = 50
+WEIGHT_FLOOR = 0.10
 
 
 def minmax_fits(
@@ -84,8 +86,9 @@ def minmax_fits(
     module docs for the iteration and stopping rule. ``weighted``: points where the previous fit lay
     above the spectrum count ``1 + round(f · p)`` times in the next fit; the fraction ``f`` starts at
     ``WEIGHT_START``, doubles whenever that set of points is the same as after the fit before and
-    otherwise falls back to ``WEIGHT_START``; the iteration also ends when the set stayed the same
-    after a fit with ``f > WEIGHT_STOP``.
+    otherwise falls back to ``WEIGHT_START``; fits after the ``WEIGHT_FLOOR_AFTER``-th use
+    ``max(f, WEIGHT_FLOOR)``; the iteration also ends when the set stayed the same after a fit with
+    ``f > WEIGHT_STOP``.
     """
     n = Y.shape[0]
     if weighted:
@@ -171,8 +174,9 @@ def _weighted_fits(
                 f = B.fit(w)
                 same = np.zeros(active.size, dtype=bool)
             else:
+                applied = np.maximum(frac, WEIGHT_FLOOR) if it >= WEIGHT_FLOOR_AFTER else frac
                 # Repeat counts rounded half away from zero (MATLAB's round).
-                repeats = np.floor(frac * p + 0.5)
+                repeats = np.floor(applied * p + 0.5)
                 f = B.fit_weighted(w, 1.0 + repeats[:, None] * above)
             new_above = f > y
             counts = count_rows(new_above)
