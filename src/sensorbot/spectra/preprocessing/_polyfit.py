@@ -95,3 +95,28 @@ def run_chunked(func: Callable[[slice], None], n_rows: int, n_jobs: int, chunk: 
 def count_rows(mask: np.ndarray) -> np.ndarray:
     """Number of True per row (an 8-bit view summed in 32 bits: faster than count_nonzero(axis=1))."""
     return np.add.reduce(mask.view(np.uint8), axis=1, dtype=np.int32)
+
+
+def retire_rows(
+    done: np.ndarray,
+    active: np.ndarray,
+    start: int,
+    result: np.ndarray,
+    out: np.ndarray,
+    iterations: np.ndarray,
+    it: int,
+    state: tuple[np.ndarray | None, ...],
+) -> tuple[np.ndarray, tuple[np.ndarray | None, ...]] | None:
+    """Write the finished rows of an iterating chunk and drop them from its per-row state.
+
+    ``active``: chunk-relative indices of the rows still iterating (chunk starts at row ``start``);
+    rows where ``done`` get ``out[row] = result`` and ``iterations[row] = it + 1``. Returns the
+    remaining ``active`` and ``state`` (``None`` entries pass through), or ``None`` when no row is left.
+    """
+    dst = start + active[done]
+    out[dst] = result[done]
+    iterations[dst] = it + 1
+    keep = ~done
+    if not keep.any():
+        return None
+    return active[keep], tuple(None if s is None else s[keep] for s in state)

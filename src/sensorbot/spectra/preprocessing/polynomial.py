@@ -52,7 +52,14 @@ from typing import Literal
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
-from sensorbot.spectra.preprocessing._polyfit import CHUNK, basis, count_rows, resolve_jobs, run_chunked
+from sensorbot.spectra.preprocessing._polyfit import (
+    CHUNK,
+    basis,
+    count_rows,
+    resolve_jobs,
+    retire_rows,
+    run_chunked,
+)
 from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
 
 FS_THRESHOLDS = (0.2, 0.75, 8.5, 55.0, 240.0)
@@ -192,14 +199,10 @@ def _weighted_fits(
             frac = np.where(same, 2.0 * frac, WEIGHT_START)
             above = new_above
             if done.any():
-                out = rows.start + active[done]
-                fits[out] = f[done]
-                iterations[out] = it + 1
-                keep = ~done
-                if not keep.any():
+                left = retire_rows(done, active, rows.start, f, fits, iterations, it, (y, w, history, above, frac))
+                if left is None:
                     break
-                active, y, w, history = active[keep], y[keep], w[keep], history[keep]
-                above, frac = above[keep], frac[keep]
+                active, (y, w, history, above, frac) = left
 
     run_chunked(work, n, n_jobs)
     return fits, iterations
@@ -490,15 +493,10 @@ def modpoly_fits(
             if improved:
                 dev = np.where(done, dev, new_dev)
             if done.any():
-                dst = rows.start + active[done]
-                out[dst] = f[done]
-                iterations[dst] = it + 1
-                keep = ~done
-                if not keep.any():
+                left = retire_rows(done, active, rows.start, f, out, iterations, it, (y, w, f, dev, weights))
+                if left is None:
                     break
-                active, y, w, f, dev = active[keep], y[keep], w[keep], f[keep], dev[keep]
-                if weights is not None:
-                    weights = weights[keep]
+                active, (y, w, f, dev, weights) = left
 
     run_chunked(work, n, n_jobs)
     return out, iterations
