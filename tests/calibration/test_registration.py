@@ -9,7 +9,7 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from sensorbot.calibration.registration import Similarity, similarity_from_parameters
+from sensorbot.calibration.registration import Similarity, mean_distance, similarity_from_parameters
 from sensorbot.registry import REGISTRATION, ROBOT_MODEL, ConfigError, build
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -82,8 +82,6 @@ def test_unknown_registration_name_is_a_config_error() -> None:
 
 def test_nelder_mead_minimises_the_mean_distance_at_least_as_well_as_the_closed_form() -> None:
     """On noisy points NM (mean distance, Eq. 5.14) never ends above the least-squares solution's value."""
-    from sensorbot.calibration.registration import mean_registration_distance
-
     rng = np.random.default_rng(5)
     nm, um = build(REGISTRATION, {"name": "similarity_nm"}), build(REGISTRATION, {"name": "umeyama"})
     for _ in range(6):
@@ -93,8 +91,9 @@ def test_nelder_mead_minimises_the_mean_distance_at_least_as_well_as_the_closed_
         a, c = nm.register(base, target), um.register(base, target)
 
         def f(sim, base=base, target=target):
+            # Through the seed's seven parameters, as Eq. 5.14 is written.
             x = np.r_[sim.translation, sim.euler_zyz, sim.scale]
-            return mean_registration_distance(x, base, target)
+            return mean_distance(similarity_from_parameters(x), base, target)
 
         assert f(a) <= f(c) + 1e-9
 
@@ -108,9 +107,6 @@ def test_nelder_mead_ends_at_a_minimum_for_a_model_already_in_the_target_frame()
     """
     robot = build(ROBOT_MODEL, yaml.safe_load((CONF / "robot" / "aesop1000.yaml").read_text())).robot
     nm = build(REGISTRATION, {"name": "similarity_nm"})
-
-    def mean_distance(sim: Similarity, base: np.ndarray, target: np.ndarray) -> float:
-        return float(np.mean(np.linalg.norm(sim.apply(base) - target, axis=1)))
 
     for seed in (4, 25, 28):
         rng = np.random.default_rng(seed)

@@ -127,33 +127,20 @@ def similarity_from_parameters(x: np.ndarray) -> Similarity:
     return Similarity(rotation=euler_zyz_to_matrix(*x[3:6]), translation=np.asarray(x[:3]), scale=float(x[6]))
 
 
-def _rotation_zyz(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Seed Eq. 2.6 written out (the objective is evaluated thousands of times)."""
-    c1, s1, c2, s2, c3, s3 = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    return np.array(
-        [
-            [c1 * c2 * c3 - s1 * s3, -c1 * c2 * s3 - s1 * c3, c1 * s2],
-            [s1 * c2 * c3 + c1 * s3, -s1 * c2 * s3 + c1 * c3, s1 * s2],
-            [-s2 * c3, s2 * s3, c2],
-        ]
-    )
-
-
-def mean_registration_distance(x: np.ndarray, base: np.ndarray, target: np.ndarray) -> float:
-    """The registration objective f_reg (seed Eq. 5.14), mm."""
-    moved = x[6] * base @ _rotation_zyz(x[3], x[4], x[5]).T + x[:3]
-    return float(np.mean(np.linalg.norm(moved - target, axis=1)))
+def mean_distance(similarity: Similarity, base: np.ndarray, target: np.ndarray) -> float:
+    """The registration objective f_reg (seed Eq. 5.14): mean distance of the moved base points to the targets, mm."""
+    return float(np.mean(np.linalg.norm(similarity.apply(base) - target, axis=1)))
 
 
 @REGISTRATION.register("similarity_nm")
 class NelderMeadRegistration(Registration):
     """The seed's registration: Nelder–Mead on the mean distance (Eq. 5.14, 5.18), restarted.
 
-    The search starts at the identity rotation and unit scale with the translation that aligns the
-    centroids; each simplex spans ``initial_step_mm`` / ``initial_step_rad`` / ``initial_step_scale``
-    around the current best point, and the search is restarted with a fresh simplex there until a
-    restart improves the mean distance by less than ``restart_tolerance_mm`` (a lone Nelder–Mead run
-    can stall on this non-smooth objective).
+    The search starts at the closed-form (Umeyama) solution and steps the rotation as a rotation
+    vector on it (see the module docs); each simplex spans ``initial_step_mm`` /
+    ``initial_step_rad`` / ``initial_step_scale`` around the current best point, and the search is
+    restarted with a fresh simplex there until a restart improves the mean distance by less than
+    ``restart_tolerance_mm`` (a lone Nelder–Mead run can stall on this non-smooth objective).
     """
 
     def __init__(
@@ -187,7 +174,7 @@ class NelderMeadRegistration(Registration):
             return Similarity(rotation=rotation, translation=x[:3], scale=float(x[6]))
 
         def objective(x: np.ndarray) -> float:
-            return float(np.mean(np.linalg.norm(transform(x).apply(base) - target, axis=1)))
+            return mean_distance(transform(x), base, target)
 
         x = np.concatenate([start.translation, [0.0, 0.0, 0.0, start.scale]])
         steps = np.array([self.initial_step_mm] * 3 + [self.initial_step_rad] * 3 + [self.initial_step_scale])
