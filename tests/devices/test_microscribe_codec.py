@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sensorbot.devices.link import ProtocolError
-from sensorbot.devices.microscribe import (
+from sensorbot.devices.microscribe.codec import (
     PACKET,
     ArmPacket,
     angles_to_counts,

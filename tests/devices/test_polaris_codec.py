@@ -5,11 +5,11 @@ import struct
 import numpy as np
 import pytest
 
+from sensorbot.devices.checksums import crc16_arc
 from sensorbot.devices.link import ProtocolError
-from sensorbot.devices.polaris import (
+from sensorbot.devices.polaris.codec import (
     NdiError,
     ToolFrame,
-    crc16_arc,
     decode_bx_body,
     decode_bx_header,
     decode_command,

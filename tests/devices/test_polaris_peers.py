@@ -303,7 +303,7 @@ def test_a_malformed_rom_upload_stops_the_driver_with_ndi_error_40(rom, tmp_path
 
 def test_bx_float_layout_is_what_ndicapi_decodes():
     # An independent look at the bytes: ndicapi reads the quaternion, position and error as float32.
-    from sensorbot.devices.polaris import ToolFrame, encode_bx
+    from sensorbot.devices.polaris.codec import ToolFrame, encode_bx
 
     reply = encode_bx([ToolFrame(1, "valid", (1.0, 0.0, 0.0, 0.0), (1.5, -2.25, -1500.125), 0.25, 0x31, 7)])
     assert struct.unpack_from("<8f", reply, 9) == (1.0, 0.0, 0.0, 0.0, 1.5, -2.25, -1500.125, 0.25)

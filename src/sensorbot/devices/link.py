@@ -5,21 +5,35 @@ device path (``/dev/ttyUSB0``), a pseudo-terminal made by an emulator, ``socket:
 ``loop://``. Failures are mapped onto three exceptions a driver can act on: :class:`DeviceTimeout`
 (no reply in time), :class:`DeviceDisconnected` (the port went away) and :class:`ProtocolError`
 (bytes arrived but do not form a valid message: checksum, framing, truncation).
+
+Every driver takes the same link parameters (:class:`LinkSettings`, added to its signature by
+:func:`takes_link_settings`, so a config gives them as flat keys) and repeats a failed exchange with
+its device the same way (:func:`with_retries`).
 """
 
 from __future__ import annotations
 
+import inspect
 import logging
 import time
-from dataclasses import dataclass
-from typing import Any
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Annotated, TypeVar
 
 import serial
 
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
+
 log = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 POLL_S = 0.01
 """Longest single blocking read, s: a deadline is overshot by at most this much."""
+
+SETTLE_S = 0.02
+"""Longest wait for the rest of a damaged reply before the input is dropped, s (at most the link's timeout)."""
 
 
 class DeviceError(RuntimeError):
@@ -36,6 +50,58 @@ class DeviceDisconnected(DeviceError):
 
 class ProtocolError(DeviceError):
     """Bytes arrived but did not form a valid message (bad checksum, framing, truncated frame)."""
+
+
+@declared(value=True)
+class LinkSettings:
+    """Where a driver's device is and how hard the driver tries to reach it: the parameters of every driver.
+
+    A config gives them as flat keys of the device node (``url: /dev/ttyUSB0``, ``timeout_s: 0.5``, ...)
+    next to the driver's own; values that cannot work are refused before the run, naming the parameter.
+    """
+
+    url: Annotated[str, Doc("pyserial URL: a port, socket://host:port, loop:// or an emulator's pty")] = ""
+    """Empty: not given (an experiment that can start the emulator does so)."""
+    timeout_s: Annotated[float, Gt(0), Unit("s"), Doc("longest wait for one reply")] = 0.5
+    """A device that first integrates or moves adds that time."""
+    retries: Annotated[int, Ge(0), Doc("resends of a command whose reply was damaged or missing")] = 3
+    reconnect_attempts: Annotated[int, Ge(0), Doc("tries to reopen a lost port; 0 never reopens it")] = 8
+    backoff_initial_s: Annotated[float, Ge(0), Unit("s"), Doc("wait after the first failed reopen, doubled")] = 0.05
+    backoff_max_s: Annotated[float, Ge(0), Unit("s"), Doc("longest wait between reopens")] = 1.0
+
+    def check_relations(self) -> None:
+        if self.backoff_max_s < self.backoff_initial_s:
+            raise ValueError(
+                f"backoff_max_s must be >= backoff_initial_s ({self.backoff_initial_s} s), got {self.backoff_max_s}"
+            )
+
+
+def takes_link_settings(cls: type[T]) -> type[T]:
+    """Class decorator: the driver's ``__init__(self, *, <own>, **link)`` declares every :class:`LinkSettings` field.
+
+    The driver passes ``**link`` on to :class:`LinkSettings`; the fields are put into the signature
+    that :func:`inspect.signature` and the type hints report (``url`` first, the others after the
+    driver's own), so the registry validates them from YAML and its index and ``sensorbot-list`` show
+    them like the driver's own.
+    """
+    init = cls.__init__
+    own = inspect.signature(init)
+    self_parameter, *rest = own.parameters.values()
+    var_keyword = [p.name for p in rest if p.kind is inspect.Parameter.VAR_KEYWORD]
+    if len(var_keyword) != 1:
+        raise TypeError(f"{cls.__qualname__}.__init__ must take the link settings as **link")
+    hints = typing.get_type_hints(LinkSettings, include_extras=True)
+    link = [
+        inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation=hints[f.name])
+        for f in fields(LinkSettings)
+    ]
+    kept = [p for p in rest if p.kind is not inspect.Parameter.VAR_KEYWORD]
+    own_hints = typing.get_type_hints(init, include_extras=True)
+    own_hints.pop(var_keyword[0], None)
+    url, *reach = link
+    init.__signature__ = own.replace(parameters=[self_parameter, url, *kept, *reach])  # type: ignore[attr-defined]
+    init.__annotations__ = {**{p.name: p.annotation for p in link}, **own_hints}
+    return cls
 
 
 @dataclass
@@ -121,6 +187,11 @@ class SerialLink:
         raise DeviceDisconnected(
             f"{self.url}: still unreachable after {self.reconnect_attempts} reconnect attempts ({last})"
         )
+
+    def drain(self) -> None:
+        """Let the rest of a damaged or late reply arrive, then drop it, so it cannot pose as the next one."""
+        time.sleep(min(SETTLE_S, self.timeout_s))
+        self.discard_input()
 
     def set_baudrate(self, baudrate: int) -> None:
         self.baudrate = baudrate
@@ -210,21 +281,70 @@ class SerialLink:
             raise DeviceDisconnected(f"{self.url}: {exc}") from exc
 
 
-def open_link(driver: Any, baudrate: int | None = None) -> SerialLink:
-    """Open the reconnecting link of a driver from its ``url``, ``timeout_s`` and backoff settings.
-
-    Every driver keeps these under the same attribute names (its config parameters); ``baudrate``
-    defaults to the driver's own ``baudrate`` attribute, or 115200 where it has none.
-    """
-    if not driver.url:
+def open_link(settings: LinkSettings, baudrate: int = 115200) -> SerialLink:
+    """Open the reconnecting link to ``settings.url`` with the settings' timeout and backoff."""
+    if not settings.url:
         raise ValueError("device.url is empty: give a serial port, a socket:// URL or an emulator's pty")
     link = SerialLink(
-        driver.url,
-        baudrate=baudrate or getattr(driver, "baudrate", 115200),
-        timeout_s=driver.timeout_s,
-        reconnect_attempts=driver.reconnect_attempts,
-        backoff_initial_s=driver.backoff_initial_s,
-        backoff_max_s=driver.backoff_max_s,
+        settings.url,
+        baudrate=baudrate,
+        timeout_s=settings.timeout_s,
+        reconnect_attempts=settings.reconnect_attempts,
+        backoff_initial_s=settings.backoff_initial_s,
+        backoff_max_s=settings.backoff_max_s,
     )
     link.open()
     return link
+
+
+def with_retries(
+    link: SerialLink,
+    exchange: Callable[[], T],
+    what: str,
+    retries: int,
+    *,
+    reconnect: bool = True,
+    restore: Callable[[], None] | None = None,
+    retryable: Callable[[DeviceError], bool] = lambda exc: False,
+    on_retry: Callable[[DeviceError], None] | None = None,
+) -> T:
+    """The result of ``exchange`` (send a command, read its reply), repeated the one way every driver repeats it.
+
+    * A damaged or missing reply (:class:`ProtocolError`, :class:`DeviceTimeout`, or a device error
+      that ``retryable`` accepts, such as the device's own "your command arrived damaged") is drained
+      (:meth:`SerialLink.drain`) and the exchange run again, up to ``retries`` times; then
+      :class:`DeviceTimeout` names ``what`` and the last failure.
+    * A lost port (:class:`DeviceDisconnected`), where ``reconnect`` allows it, is reopened once per
+      call (:meth:`SerialLink.reconnect`: ``reconnect_attempts`` tries with the settings' exponential
+      backoff), ``restore`` brings the device back into the driver's state, and the exchange is run
+      again without using up a retry; a second loss in the same call is raised, and so is the first
+      one where ``reconnect`` is false (a multi-step setup must not rerun itself from within).
+
+    ``on_retry`` is called before each rerun after a damaged reply (count it, restart a stream).
+    Errors from ``restore`` and every other :class:`DeviceError` are raised as they are.
+    """
+    reconnected = False
+    attempt = 0
+    while True:
+        # The outer handler also catches a port lost while a damaged reply is drained or a rerun prepared.
+        try:
+            try:
+                return exchange()
+            except DeviceError as exc:
+                if not (isinstance(exc, ProtocolError | DeviceTimeout) or retryable(exc)):
+                    raise
+                link.drain()
+                if attempt == retries:
+                    raise DeviceTimeout(f"{what}: no valid reply after {retries + 1} tries ({exc})") from exc
+                attempt += 1
+                log.debug("%s: %s; retrying", what, exc)
+                if on_retry is not None:
+                    on_retry(exc)
+        except DeviceDisconnected as exc:
+            if not reconnect or reconnected:
+                raise
+            reconnected = True
+            log.warning("%s: %s; reconnecting", what, exc)
+            link.reconnect()
+            if restore is not None:
+                restore()

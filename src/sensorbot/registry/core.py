@@ -9,6 +9,7 @@ never a silent default. Only registered classes can be built: a config cannot im
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import inspect
 import logging
@@ -62,16 +63,27 @@ class Parameter:
 
     @property
     def type_name(self) -> str:
+        """The annotation for people: ``path`` for an input path; bounds, unit and description of a
+        declared parameter (:mod:`sensorbot.registry.declare`) after its type."""
+        from sensorbot.registry.declare import describe_annotation
+
         text = self.annotation_text
-        if text is None:
-            if self.annotation_given is inspect.Parameter.empty:
-                return "any"
-            if isinstance(self.annotation_given, type):
-                return self.annotation_given.__name__
-            text = str(self.annotation_given)
-        return re.sub(r"\b(?:typing|[a-z_]\w*(?:\.[a-z_]\w*)+)\.", "", text).replace(
-            "Annotated[str, 'input path']", "path"
-        )
+        if text is not None and not re.search(r"\b(?:Ge|Gt|Le|Lt|Unit|Doc)\(", text):
+            return _plain(text)  # evaluating it could import the component's module (a settings class)
+        annotation = self.annotation
+        if annotation is inspect.Parameter.empty:
+            return "any"
+        if isinstance(annotation, type):
+            return annotation.__name__
+        if typing.get_origin(annotation) is Annotated and annotation != INPUT_PATH:
+            from sensorbot.registry.index import annotation_text
+
+            return describe_annotation(annotation, _plain(annotation_text(typing.get_args(annotation)[0])))
+        return _plain(text or str(annotation))
+
+
+def _plain(text: str) -> str:
+    return re.sub(r"\b(?:typing|[a-z_]\w*(?:\.[a-z_]\w*)+)\.", "", text).replace("Annotated[str, 'input path']", "path")
 
 
 def describe_place(where: str, source: str | None) -> str:
@@ -209,19 +221,27 @@ def signature_parameters(cls: type) -> list[Parameter]:
     """The keyword parameters of ``cls.__init__`` with resolved type hints."""
     sig = inspect.signature(cls.__init__)
     try:
-        hints = typing.get_type_hints(cls.__init__, include_extras=True)
+        # a dataclass's fields resolve in the modules that declare them (a shared group may live elsewhere)
+        hints = typing.get_type_hints(cls if dataclasses.is_dataclass(cls) else cls.__init__, include_extras=True)
     except Exception:  # noqa: BLE001 - unresolvable forward refs fall back to raw annotations
         hints = {}
+    # a declared field's mutable default is a factory (dataclasses); its value is the default people see
+    factories = {
+        f.name: f.default_factory
+        for f in (dataclasses.fields(cls) if dataclasses.is_dataclass(cls) else ())
+        if f.default_factory is not dataclasses.MISSING
+    }
     params = []
     for p in list(sig.parameters.values())[1:]:
         if p.kind in (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD):
             continue
+        default = factories[p.name]() if p.name in factories else p.default
         params.append(
             Parameter(
                 name=p.name,
                 annotation_given=hints.get(p.name, p.annotation),
-                default=p.default,
-                required=p.default is inspect.Parameter.empty,
+                default=default,
+                required=default is inspect.Parameter.empty,
             )
         )
     return params

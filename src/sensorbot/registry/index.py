@@ -29,10 +29,13 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+from sensorbot.registry import declare
+
 INDEX_FILE = "index.json"
 
 _NAMESPACE: dict[str, Any] = {
     **vars(builtins),
+    **{name: getattr(declare, name) for name in ("Doc", "Ge", "Gt", "Le", "Lt", "Unit")},
     **{name: getattr(typing, name) for name in typing.__all__},
     "typing": typing,
     "collections": collections,
@@ -62,7 +65,8 @@ def parse_annotation(text: str) -> Any:
 def _evaluate(text: str) -> Any:
     namespace = dict(_NAMESPACE)
     # A component's own settings class (``pkg.module.Class``): its module is imported only when needed.
-    for dotted in re.findall(r"\b(?!typing\.|collections\.)([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)+)", text):
+    code = re.sub(r"'[^']*'|\"[^\"]*\"", "''", text)  # a unit or description in quotes names no module
+    for dotted in re.findall(r"\b(?!typing\.|collections\.)([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)+)", code):
         parts = dotted.split(".")
         for end in range(len(parts) - 1, 0, -1):
             try:
@@ -79,6 +83,11 @@ def _entry(cls: type, module: str) -> dict[str, Any]:
 
     parameters = []
     for p in signature_parameters(cls):
+        if isinstance(p.annotation, str):
+            raise TypeError(
+                f"{cls.__module__}.{cls.__qualname__}: the annotation of parameter {p.name!r} ({p.annotation!r}) "
+                "does not resolve (a name its module does not import?); the registry index cannot describe it"
+            )
         text = annotation_text(p.annotation)
         try:
             same = parse_annotation(text) == (Any if p.annotation is inspect.Parameter.empty else p.annotation)
@@ -129,7 +138,7 @@ def generate() -> dict[str, dict[str, dict[str, Any]]]:
             for name, cls in registry.loaded().items():
                 if (kind, name) not in seen:
                     seen.add((kind, name))
-                    index[kind][name] = _entry(cls, module)
+                    index[kind][name] = _entry(cls, cls.__module__)
 
     for package in MODULES:
         collect(package)
