@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from sensorbot.calibration.fixed_point import FixedPointData
-from sensorbot.calibration.joint_data import write_fixed_point_csv, write_registration_csv
+from sensorbot.calibration.joint_data import TARGET_COLUMNS
 from sensorbot.calibration.registration import RegistrationReadings
 from sensorbot.calibration.simulation import add_joint_noise, fixed_point_protocol
 from sensorbot.registry import ROBOT_MODEL, ConfigError, build
@@ -17,6 +17,25 @@ from tests.calibration.conftest import load_robot
 
 ROTATION = Rotation.from_euler("ZYZ", [0.5, -0.4, 0.3]).as_matrix()
 SHIFT = np.array([-220.0, 80.0, 350.0])  # target frame = CT of a phantom, mm
+
+
+def write_fixed_point_csv(path: Path, data: FixedPointData, header: str) -> None:
+    """``data`` in the fixed-point CSV format, with ``header`` as the leading comment lines."""
+    lines = [f"# {line}" for line in header.strip().splitlines()]
+    lines.append(",".join(["point"] + [f"q{i + 1}" for i in range(data.q.shape[1])]))
+    for label, row in zip(data.point, data.q, strict=True):
+        lines.append(",".join([str(label)] + [f"{v:.6f}" for v in row]))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_registration_csv(path: Path, readings: RegistrationReadings, header: str) -> None:
+    """``readings`` in the registration CSV format, with ``header`` as the leading comment lines."""
+    lines = [f"# {line}" for line in header.strip().splitlines()]
+    n_dof = readings.q.shape[1]
+    lines.append(",".join(["fiducial", *[f"q{i + 1}" for i in range(n_dof)], *TARGET_COLUMNS]))
+    for k, (q, y) in enumerate(zip(readings.q, readings.target, strict=True)):
+        lines.append(",".join([f"F{k + 1}", *[f"{v:.6f}" for v in q], *[f"{v:.6f}" for v in y]]))
+    path.write_text("\n".join(lines) + "\n")
 
 
 @pytest.fixture(scope="module")

@@ -66,7 +66,10 @@ def test_ideal_calibration_reaches_zero_error_and_says_what_orientation_is_free(
     ("override", "message"),
     [
         ("+task.configurations_per_point=2", "Eq. 5.8"),
-        ("task.n_registration_points=2", "at least three"),
+        (
+            "task.n_registration_points=2",
+            "task.n_registration_points (in conf/experiment/calibration_noisy.yaml): 2 is not a valid int >= 3",
+        ),
         ("+task.fixed_points_mm=[[5000.0,0.0,0.0],[0.0,5000.0,0.0]]", "fixed_points_mm[0]"),
         ("robot@initial_robot=stanford_arm_perturbed", "does not have the structure"),
     ],

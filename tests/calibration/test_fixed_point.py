@@ -13,8 +13,8 @@ from sensorbot.calibration.evaluation import mean_with_ci, pose_errors
 from sensorbot.calibration.fixed_point import EffectiveListHistory, FixedPointData, deviations, mean_deviation
 from sensorbot.calibration.fixed_point_lm import rotation_free_jacobian
 from sensorbot.calibration.identifiability import effective_parameters_by_perturbation, identify_by_qr
-from sensorbot.calibration.simulated_experiment import SEED_PROTOCOLS
 from sensorbot.calibration.simulation import fixed_point_protocol
+from sensorbot.experiments.simulated_calibration import SEED_PROTOCOLS
 from sensorbot.registry import CALIBRATION, REGISTRATION, build
 from tests.calibration.conftest import load_robot
 

@@ -41,7 +41,7 @@ def test_leave_one_group_out_equals_cross_val_predict_lda() -> None:
     result = cross_validate(
         data.intensities,
         data.labels,
-        LeaveOneGroupOutEvaluator("group").folds(data),
+        LeaveOneGroupOutEvaluator(key="group").folds(data),
         PCAFeatures(),
         build(CLASSIFIER, "lda"),
     )
@@ -69,7 +69,7 @@ def test_svm_probabilities_equal_calibrated_classifier_cv() -> None:
 @pytest.mark.parametrize("name", ["lda", "knn", "svm", "logistic", "plsda"])
 def test_fast_path_equals_plain_loop(name: str) -> None:
     data = synthetic_spectra(seed=3)
-    folds = LeaveOneGroupOutEvaluator("group").folds(data)
+    folds = LeaveOneGroupOutEvaluator(key="group").folds(data)
     clf = build(CLASSIFIER, name if name != "plsda" else {"name": "plsda", "n_components": 3})
     fast = cross_validate(data.intensities, data.labels, folds, PCAFeatures(), clf)
     slow = cross_validate(data.intensities, data.labels, folds, PCAFeatures(), clf, fast=False)
@@ -77,7 +77,9 @@ def test_fast_path_equals_plain_loop(name: str) -> None:
     np.testing.assert_allclose(fast.probabilities, slow.probabilities, atol=1e-7)
 
 
-@pytest.mark.parametrize("evaluator", [LeaveOneOutEvaluator(), LeaveOneGroupOutEvaluator("group")], ids=["loo", "logo"])
+@pytest.mark.parametrize(
+    "evaluator", [LeaveOneOutEvaluator(), LeaveOneGroupOutEvaluator(key="group")], ids=["loo", "logo"]
+)
 def test_batched_mlp_folds_equal_sequential_folds(evaluator) -> None:
     """All folds trained as one batched network == each fold trained on its own (same init)."""
     data = synthetic_spectra(sizes=(8, 9, 10), seed=6)
@@ -100,7 +102,7 @@ def test_batched_mlp_differs_from_other_initialisation() -> None:
             data.intensities,
             data.labels,
             folds,
-            PCAFeatures(0.9),
+            PCAFeatures(variance=0.9),
             build(CLASSIFIER, {"name": "mlp", "epochs": 60, "seed": s}),
         )
         for s in (0, 1)
@@ -111,13 +113,13 @@ def test_batched_mlp_differs_from_other_initialisation() -> None:
 def test_grouped_evaluation_never_leaks_a_group() -> None:
     data = synthetic_spectra(sizes=(30, 30, 30), seed=7, n_groups=9)
     groups = data.metadata["group"].to_numpy()
-    folds = LeaveOneGroupOutEvaluator("group").folds(data)
+    folds = LeaveOneGroupOutEvaluator(key="group").folds(data)
     tested = np.concatenate([f.test for f in folds])
     assert sorted(tested.tolist()) == list(range(len(data)))
     for fold in folds:
         assert set(groups[fold.train]).isdisjoint(groups[fold.test])
         assert len(set(groups[fold.test])) == 1
-    split = SplitEvaluator("group", train=["g0", "g1", "g2"], test=["g3"]).folds(data)[0]
+    split = SplitEvaluator(key="group", train=["g0", "g1", "g2"], test=["g3"]).folds(data)[0]
     assert set(groups[split.train]) == {"g0", "g1", "g2"} and set(groups[split.test]) == {"g3"}
     result = cross_validate(data.intensities, data.labels, [split], PCAFeatures(), build(CLASSIFIER, "lda"))
     assert result.tested.sum() == split.test.size and (result.fold_of[split.train] == -1).all()
@@ -149,4 +151,4 @@ def test_nan_reaching_a_classifier_is_named() -> None:
 
 def test_unknown_group_key_lists_fields() -> None:
     with pytest.raises(ConfigError, match="available fields: label, group, name"):
-        LeaveOneGroupOutEvaluator("mouse").folds(synthetic_spectra())
+        LeaveOneGroupOutEvaluator(key="mouse").folds(synthetic_spectra())

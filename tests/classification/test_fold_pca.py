@@ -14,7 +14,7 @@ from .conftest import synthetic_spectra
 
 
 @pytest.mark.parametrize(("variance", "n_components"), [(0.95, None), (0.8, None), (0.95, 5)])
-@pytest.mark.parametrize("evaluator", [LeaveOneOutEvaluator(), LeaveOneGroupOutEvaluator("group")])
+@pytest.mark.parametrize("evaluator", [LeaveOneOutEvaluator(), LeaveOneGroupOutEvaluator(key="group")])
 def test_fold_pca_equals_sklearn_per_fold(evaluator, variance: float, n_components: int | None) -> None:
     data = synthetic_spectra(seed=4)
     folds = evaluator.folds(data)
@@ -38,7 +38,7 @@ def test_fold_pca_equals_sklearn_per_fold(evaluator, variance: float, n_componen
 
 def test_fold_pca_orientation_matches_pca_feature() -> None:
     data = synthetic_spectra(seed=5)
-    folds = LeaveOneGroupOutEvaluator("group").folds(data)
+    folds = LeaveOneGroupOutEvaluator(key="group").folds(data)
     for fold, scores in zip(folds, fold_pca_scores(data.intensities, folds), strict=True):
         fitted = PCAFeatures().fit(data.intensities[fold.train])
         np.testing.assert_allclose(scores.test, fitted.transform(data.intensities[fold.test]), atol=1e-8)

@@ -10,6 +10,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import RunContext
+from sensorbot.experiments.reporting import log_nested
 from sensorbot.registry import CLASSIFIER, EVALUATOR, FEATURE, ConfigError, build
 from sensorbot.spectra.evaluation import nested
 from sensorbot.spectra.evaluation.engine import cross_validate
@@ -81,7 +82,7 @@ def test_no_outer_test_spectrum_enters_tuning(tmp_path: Path, monkeypatch: pytes
 
     monkeypatch.setattr(nested.NestedEvaluator, "tune", recording_tune)
     monkeypatch.setattr(nested.Prepared, "cross_validate", recording_cv)
-    metrics = ev.run(context(tmp_path), data, "test")
+    metrics = log_nested(context(tmp_path), ev, data, "test", fast=True)
     outer = ev.folds(data)
     assert len(seen) == len(outer) == 8
     n_candidates = 8
@@ -109,7 +110,7 @@ def test_no_outer_test_spectrum_enters_tuning(tmp_path: Path, monkeypatch: pytes
 def test_single_candidate_equals_plain_cross_validation(tmp_path: Path) -> None:
     data = grouped_spectra()
     ev = evaluator(space={"classifier.solver": ["svd"]}, report_non_nested=False)
-    metrics = ev.run(context(tmp_path), data, "test")
+    metrics = log_nested(context(tmp_path), ev, data, "test", fast=True)
     X, _ = build_snv(data)
     plain = cross_validate(
         X, data.labels, ev.folds(data), build(FEATURE, BASE["feature"]), build(CLASSIFIER, BASE["classifier"])
@@ -132,7 +133,7 @@ def test_optuna_search_runs_n_trials_per_fold(tmp_path: Path) -> None:
         n_trials=3,
         space={"feature.n_components": {"low": 1, "high": 5}, "classifier.solver": ["svd", "lsqr"]},
     )
-    metrics = ev.run(context(tmp_path), data, "test")
+    metrics = log_nested(context(tmp_path), ev, data, "test", fast=True)
     inner = pd.read_csv(tmp_path / "nested" / "inner_scores.tsv", sep="\t")
     assert inner.groupby("fold").size().tolist() == [3] * 6
     assert metrics["nested.n_candidates_per_fold"] == 3 and "non_nested.best_accuracy" not in metrics
@@ -147,8 +148,12 @@ def test_grid_ranges_and_bad_spaces() -> None:
         evaluator(space={"dataset.path": ["x"]})
     data = grouped_spectra(n_groups=4)
     with pytest.raises(ConfigError, match="no parameter 'no_such_param'"):
-        evaluator(space={"classifier.no_such_param": [1]}).run(
-            RunContext(cfg=OmegaConf.create(BASE), output_dir=Path("/nonexistent")), data, "t"
+        log_nested(
+            RunContext(cfg=OmegaConf.create(BASE), output_dir=Path("/nonexistent")),
+            evaluator(space={"classifier.no_such_param": [1]}),
+            data,
+            "t",
+            fast=True,
         )
 
 

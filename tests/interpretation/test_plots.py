@@ -10,11 +10,11 @@ from matplotlib.image import imread
 from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import RunContext
+from sensorbot.experiments.reporting import log_evaluation_plots
 from sensorbot.registry import ANALYSIS, PLOT, build
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.peaks import PeakCharacterization
 from sensorbot.spectra.plots.base import GroupColors, PlotInputs, PlotSkipped
-from sensorbot.spectra.plots.evaluation import log_evaluation_plots
 
 from .conftest import group_pair
 

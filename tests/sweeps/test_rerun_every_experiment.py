@@ -13,12 +13,14 @@ import re
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 from sensorbot.paths import CONF_DIR
-from tests.conftest import REPO
+from tests.conftest import REPO, store_runs
+from tests.sweeps.test_metric_units import unit_problems
 
 pytestmark = pytest.mark.slow
 
@@ -131,20 +133,51 @@ def chains() -> list[list[str]]:
     return list(found.values())
 
 
-def test_every_experiment_reruns_with_matching_metrics(tmp_path: Path) -> None:
-    """Independent chains run three at a time, each experiment against the one shared store."""
+@dataclass
+class EveryRun:
+    """What the runs of every experiment left: the shared store, run ids, re-run results, stray files."""
+
+    store: str
+    ids: dict[str, str]
+    results: dict[str, tuple[int, str]]
+    strays_existed: list[bool]
+    strays_exist: list[bool]
+
+
+@pytest.fixture(scope="module")
+def every_run(tmp_path_factory: pytest.TempPathFactory) -> EveryRun:
+    """Every experiment run and re-run once for this file's tests: independent chains three at a time,
+    each experiment against the one shared store."""
+    root = tmp_path_factory.mktemp("every_experiment")
     # What MLflow's own defaults would create in the launch folder: a store and an artifact folder.
-    strays = [REPO / "mlflow.db", REPO / "mlruns", tmp_path / "mlflow.db", tmp_path / "mlruns"]
+    strays = [REPO / "mlflow.db", REPO / "mlruns", root / "mlflow.db", root / "mlruns"]
     existed = [p.exists() for p in strays]
     ids: dict[str, str] = {}
 
     def chain(names: list[str]) -> dict[str, tuple[int, str]]:
-        return {name: _run_and_rerun(tmp_path, name, ids) for name in names}
+        return {name: _run_and_rerun(root, name, ids) for name in names}
 
     with ThreadPoolExecutor(max_workers=3) as pool:
         results = {k: v for done in pool.map(chain, chains()) for k, v in done.items()}
+    store = f"sqlite:///{root / 'store' / 'mlflow.db'}"
+    return EveryRun(store, ids, results, existed, [p.exists() for p in strays])
+
+
+def test_every_experiment_reruns_with_matching_metrics(every_run: EveryRun) -> None:
+    results, ids = every_run.results, every_run.ids
     assert set(results) == set(EXPERIMENTS)
     failed = {name: out for name, (code, out) in results.items() if code != 0}
     assert not failed, "\n\n".join(f"{name}:\n{out}" for name, out in failed.items())
     assert all(f"reproduces {ids[name]}" in out for name, (_, out) in results.items())
-    assert [p.exists() for p in strays] == existed
+    assert every_run.strays_exist == every_run.strays_existed
+
+
+def test_every_logged_metric_names_its_unit(every_run: EveryRun) -> None:
+    """Over the runs above (originals, re-runs, a sweep's parent and child): durations end in ``_s``, rates in
+    ``_per_s``, and no unit has two spellings (the rule: ``test_metric_units.unit_problems``)."""
+    runs = store_runs(every_run.store)
+    logged = {run.data.tags.get("mlflow.runName", run.info.run_id): set(run.data.metrics) for run in runs}
+    names = set().union(*logged.values())
+    assert len(runs) >= len(EXPERIMENTS) and names, f"the store holds {len(runs)} runs, {len(names)} metric names"
+    problems = unit_problems(names)
+    assert not problems, "\n".join(problems)

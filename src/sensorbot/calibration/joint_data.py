@@ -120,22 +120,3 @@ def read_registration_csv(path: str | Path, robot: DHRobot) -> RegistrationReadi
             "undetermined: add a fiducial off the line"
         )
     return RegistrationReadings(q=q, target=target)
-
-
-def write_registration_csv(path: str | Path, readings: RegistrationReadings, header: str) -> None:
-    """Write ``readings`` in the registration format, with ``header`` as the leading comment lines."""
-    lines = [f"# {line}" for line in header.strip().splitlines()]
-    n_dof = readings.q.shape[1]
-    lines.append(",".join(["fiducial", *[f"q{i + 1}" for i in range(n_dof)], *TARGET_COLUMNS]))
-    for k, (q, y) in enumerate(zip(readings.q, readings.target, strict=True)):
-        lines.append(",".join([f"F{k + 1}", *[f"{v:.6f}" for v in q], *[f"{v:.6f}" for v in y]]))
-    Path(path).write_text("\n".join(lines) + "\n")
-
-
-def write_fixed_point_csv(path: str | Path, data: FixedPointData, header: str) -> None:
-    """Write ``data`` in the format above, with ``header`` as the leading comment lines."""
-    lines = [f"# {line}" for line in header.strip().splitlines()]
-    lines.append(",".join(["point"] + [f"q{i + 1}" for i in range(data.q.shape[1])]))
-    for label, row in zip(data.point, data.q, strict=True):
-        lines.append(",".join([str(label)] + [f"{v:.6f}" for v in row]))
-    Path(path).write_text("\n".join(lines) + "\n")

@@ -27,9 +27,9 @@ import numpy as np
 from sensorbot.calibration.fixed_point import deviations_per_point
 from sensorbot.calibration.joint_data import read_fixed_point_csv, read_registration_csv
 from sensorbot.calibration.registration import mean_distance, registered_robot
-from sensorbot.calibration.simulated_experiment import describe, frame_determination_counts, log_calibration_artifacts
 from sensorbot.calibration.uncertainty import predicted_model_error
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.simulated_calibration import describe, frame_determination_counts, log_calibration_artifacts
 from sensorbot.kinematics.robot_model import robot_to_yaml
 from sensorbot.registry import EXPERIMENT, ConfigError
 

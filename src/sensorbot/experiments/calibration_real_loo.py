@@ -18,8 +18,8 @@ import numpy as np
 
 from sensorbot.calibration.fixed_point import deviations, mean_deviation
 from sensorbot.calibration.joint_data import read_fixed_point_csv
-from sensorbot.calibration.simulated_experiment import describe
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.simulated_calibration import describe
 from sensorbot.kinematics.robot_model import robot_to_yaml
 from sensorbot.registry import EXPERIMENT, INPUT_PATH, ConfigError
 

@@ -31,12 +31,13 @@ import time
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.guidance_common import emulated_driver, registration_component, spectral_model
 from sensorbot.guidance.live_view import LiveViewSettings, live_view_metrics, open_live_view, show_scene
 from sensorbot.guidance.openigtlink import DEFAULT_MAX_BODY_BYTES, IgtlServer, MarkerPublisher
 from sensorbot.guidance.phantom import Phantom, plan_targets
+from sensorbot.guidance.rig import move_tracking, nearest_ik, pose_from_node
 from sensorbot.guidance.scan_session import (
     ScanPipeline,
     SessionRecorder,
@@ -48,43 +49,6 @@ from sensorbot.registry import EXPERIMENT, ConfigError
 from sensorbot.registry.checks import check_model_file, check_port
 
 log = logging.getLogger(__name__)
-
-
-def _pose(node: dict[str, Any] | None, where: str) -> np.ndarray:
-    from sensorbot.kinematics.dh import transform_from_spec
-
-    if node is None:
-        return np.eye(4)
-    try:
-        return transform_from_spec(node.get("xyz", (0, 0, 0)), node.get("euler_zyz", (0, 0, 0)))
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{where}: expected {{xyz: [x, y, z] mm, euler_zyz: [a, b, c] rad}}, got {node!r}") from exc
-
-
-def emulated_driver(ctx: RunContext, key: str, url: str) -> Any:
-    """The driver configured at ``key`` (``conf/device/*.yaml``), connected to an emulator at ``url``.
-
-    These experiments simulate the world (what the probe touches, where the tools are), which only
-    emulators can follow, so a configured ``url`` is refused rather than silently ignored.
-    """
-    node = dict(ctx.node(key))
-    if node.get("url"):
-        raise ConfigError(
-            f"{key}.url: {node['url']!r} — this experiment drives emulated devices in a simulated world; "
-            f"leave url empty"
-        )
-    node["url"] = url
-    return ctx.build_node("device", node, where=key)
-
-
-def registration_component(ctx: RunContext, node: dict[str, Any]) -> Any:
-    """The fiducial registration configured at ``task.registration`` (a ``registration`` component)."""
-    return ctx.build_node("registration", node, where="task.registration")
-
-
-def _quaternion(rotation: np.ndarray) -> list[float]:
-    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
-    return [w, x, y, z]
 
 
 @EXPERIMENT.register("guidance_phantom")
@@ -149,31 +113,6 @@ class GuidancePhantom(Experiment):
         self.live_view = LiveViewSettings.from_node(live_view)
         self.igtl_max_body_bytes = igtl_max_body_bytes
 
-    # ------------------------------------------------------------------------------------------ setup
-    def _model(self, ctx: RunContext, data: Any) -> Any:
-        """The spectral classifier: the configured model (MLflow URI, run id or ``.skops`` file, as for
-        ``raman_classify``), or one trained here on the ``train`` spectra."""
-        if self.model_uri:
-            from sensorbot.experiments.raman_classify import load_model
-
-            return load_model(self.model_uri, ctx.tracking_uri, key="task.model_uri")
-        from sensorbot.spectra.binning import resample
-        from sensorbot.spectra.classification import build_pipeline
-        from sensorbot.spectra.model import SpectralSet
-        from sensorbot.spectra.model_bundle import fit_spectral_model
-
-        chosen = data.subset(data.where(**self.train))
-        start, stop, step = self.axis_cm1
-        axis, X, report = resample(chosen.wavenumbers, chosen.intensities, start, stop, step, mode="interpolate")
-        chosen = chosen.subset(report.kept)
-        training = SpectralSet(axis, X, chosen.labels, chosen.metadata.reset_index(drop=True))
-        model, failures = fit_spectral_model(
-            training, build_pipeline(ctx), ctx.build("feature"), ctx.build("classifier"), {"train": self.train}
-        )
-        if failures:
-            log.warning("%d training spectra failed preprocessing and were left out", len(failures))
-        return model
-
     def run(self, ctx: RunContext) -> dict[str, float]:
         from sensorbot.devices.emulator import EmulatorProcess
         from sensorbot.devices.verax import write_library
@@ -187,7 +126,7 @@ class GuidancePhantom(Experiment):
         model_robot = ctx.build("robot_model", "robot").robot
         world_node = ctx.node("world_robot")
         world_robot = ctx.build("robot_model", "world_robot").robot
-        b_t_s_true = _pose(self.image_in_base, "task.image_in_base")
+        b_t_s_true = pose_from_node(self.image_in_base, "task.image_in_base")
         s_t_b_true = np.linalg.inv(b_t_s_true)
         ee_t_rp = np.eye(4) if self.ee_t_rp is None else np.asarray(self.ee_t_rp, dtype=float)
         # The probe is part of both robots' tool chain (world: the true probe; model: the configured one).
@@ -203,7 +142,9 @@ class GuidancePhantom(Experiment):
         library = write_library(
             ctx.artifact_path("session/served_library.npz"), served.wavenumbers, served.intensities, served.labels
         )
-        classify = SpectrumClassifier(self._model(ctx, data), self.min_signal_counts)
+        classify = SpectrumClassifier(
+            spectral_model(ctx, data, self.model_uri, self.train, self.axis_cm1), self.min_signal_counts
+        )
 
         recorder = SessionRecorder(ctx.artifact_path("session/.keep").parent)
         classify.model.save(ctx.artifact_path("session/model.skops"))
@@ -233,38 +174,6 @@ class GuidancePhantom(Experiment):
                 recorder.close()
 
     # ------------------------------------------------------------------------------------------- scan
-    def _ik(
-        self, robot: Any, target_base: np.ndarray, q_now: np.ndarray, rng: np.random.Generator
-    ) -> np.ndarray | None:
-        from sensorbot.kinematics.ik import ik_position
-
-        starts = np.vstack([q_now, robot.random_configurations(rng, self.ik_restarts)])
-        result = ik_position(robot, np.repeat(target_base[None], len(starts), axis=0), starts, tol_mm=1e-6)
-        if not result.converged.any():
-            return None
-        good = np.flatnonzero(result.converged)
-        # Prefer the solution closest to where the robot is (shortest move).
-        return result.q[good[np.argmin(np.abs(result.q[good] - q_now).sum(axis=1))]]
-
-    def _move_tracking(self, robot: Any, pipeline: Any, q: np.ndarray, timeout_s: float = 60.0) -> tuple[int, float]:
-        """Move to ``q`` while streaming every joint reading; returns (readings, seconds)."""
-        robot.move_to(q, wait=False)
-        start = time.monotonic()
-        readings = 0
-        settled_at = None
-        while True:
-            device_time, joints = robot.joints()
-            pipeline.on_joints(joints, device_time)
-            readings += 1
-            now = time.monotonic()
-            if np.allclose(joints, q, atol=1e-7):
-                settled_at = settled_at or now
-                if now - settled_at >= self.settle_s:
-                    break
-            if now - start > timeout_s:
-                raise TimeoutError(f"robot did not reach {q} within {timeout_s} s")
-        return readings, time.monotonic() - start
-
     def _scan(
         self, ctx, phantom, targets, robot, spectrometer, server, recorder, classify,
         model_probe, world_probe, s_t_b_true, rng, started, live=None,
@@ -281,12 +190,12 @@ class GuidancePhantom(Experiment):
             goal = (
                 b_t_s_true[:3, :3] @ fiducial + b_t_s_true[:3, 3] + rng.normal(0, self.touch_noise_mm / np.sqrt(3), 3)
             )
-            q = self._ik(world_probe, goal, q_now, rng)
+            q = nearest_ik(world_probe, goal, q_now, rng, self.ik_restarts)
             if q is None:
                 raise ConfigError(
                     f"fiducial {fiducial.tolist()} mm is out of the robot's reach: move task.image_in_base"
                 )
-            n, s = self._move_tracking(robot, pipeline, q)
+            n, s = move_tracking(robot, pipeline, q, self.settle_s)
             readings, moving_s = readings + n, moving_s + s
             _, q_now = robot.joints()
             touched.append(model_probe.positions(q_now[None])[0])
@@ -316,11 +225,11 @@ class GuidancePhantom(Experiment):
         scan_start = time.monotonic()
         for target in targets:
             goal = s_t_b_inverse[:3, :3] @ target + s_t_b_inverse[:3, 3]
-            q = self._ik(model_probe, goal, q_now, rng)
+            q = nearest_ik(model_probe, goal, q_now, rng, self.ik_restarts)
             if q is None:
                 unreachable += 1
                 continue
-            n, s = self._move_tracking(robot, pipeline, q)
+            n, s = move_tracking(robot, pipeline, q, self.settle_s)
             readings, moving_s = readings + n, moving_s + s
             for _attempt in range(3):
                 _, q_before = robot.joints()
@@ -357,7 +266,7 @@ class GuidancePhantom(Experiment):
             "registration_fre_max_mm": float(fit.fre_per_fiducial_mm[fit.used].max()),
             "registration_outliers": float(len(fit.outliers)),
             "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets))),  # FLE estimated from the FRE
-            "tracking_rate_hz": readings / moving_s if moving_s else float("nan"),
+            "tracking_rate_per_s": readings / moving_s if moving_s else float("nan"),
             **latency_metrics(pipeline),
             "scan_duration_s": scan_s,
             "session_duration_s": time.monotonic() - started,
@@ -388,23 +297,13 @@ class GuidancePhantom(Experiment):
     def _ar(
         self, ctx: RunContext, phantom: Any, markers: list, publisher: Any, rng: np.random.Generator
     ) -> dict[str, float]:
+        import matplotlib.pyplot as plt
+
         from sensorbot.devices.emulator import EmulatorProcess
-        from sensorbot.guidance.ar_overlay import Camera, look_at, overlay_figure, project, render_frame
-        from sensorbot.guidance.fiducial_registration import pivot_calibration
-
-        ar = dict(self.ar or {})
-        try:
-            camera = Camera.from_node(ar["camera"])
-            s_t_tracker = _pose(ar.get("tracker_in_image"), "task.ar.tracker_in_image")
-            marker_t_camera = _pose(ar.get("camera_in_marker"), "task.ar.camera_in_marker")
-            tip = np.asarray(ar.get("tip_in_marker_mm", [0.0, 0.0, -120.0]), dtype=float)
-            eye, look = ar["eye_mm"], ar.get("look_at_mm", phantom.fiducials_mm.mean(axis=0).tolist())
-        except KeyError as exc:
-            raise ConfigError(f"task.ar: missing {exc.args[0]!r}") from None
-        tracker_t_s = np.linalg.inv(s_t_tracker)
-
         from sensorbot.devices.polaris import load_tools
+        from sensorbot.guidance.ar_session import ARSetup, augment
 
+        setup = ARSetup.from_node(dict(self.ar or {}), phantom.fiducials_mm.mean(axis=0).tolist())
         try:
             loaded = load_tools(ctx.node("devices.tracker").get("tools") or [])
         except ValueError as exc:
@@ -412,86 +311,18 @@ class GuidancePhantom(Experiment):
         # The emulated room holds the tools the tracker is told about; the scripted scene puts the
         # tracker nearer the phantom than a Polaris' characterized volume, which is not studied here.
         world = [{"name": t.name, "rom": t.rom_path} for t in loaded] or [{"handle": 1, "name": "port01"}]
-        camera_tool = world[0]["name"]
-        counts: dict[str, dict[str, int]] = {}
-
-        def place(tool, pose: np.ndarray) -> None:
-            values = " ".join(f"{v:.6f}" for v in [*pose[:3, 3], *_quaternion(pose[:3, :3])])
-            tool.command("SIMPOSE", f"{tool.handle_of(camera_tool):02X} {values}")
-
-        def read(tool) -> np.ndarray:
-            frame = tool.read_frame()
-            for handle, seen in frame.tools.items():
-                status = counts.setdefault(frame.names[handle], {"valid": 0, "missing": 0, "out_of_volume": 0})
-                status["valid" if seen.status == "valid" else "missing"] += 1
-                status["out_of_volume"] += seen.out_of_volume
-            return frame.tool(camera_tool).matrix()
-
+        registration = registration_component(ctx, self.registration)
         with EmulatorProcess("polaris", params={"tools": world, "volume_mm": None}) as emu:
             polaris = emulated_driver(ctx, "devices.tracker", emu.url)
             polaris.connect()
             try:
-                # Pivot calibration: rotate the camera about its tip resting in a divot.
-                pivot = (tracker_t_s @ np.append(phantom.fiducials_mm[0], 1.0))[:3]
-                poses = []
-                for rotvec in rng.normal(0, 0.35, (int(ar.get("pivot_poses", 12)), 3)):
-                    pose = np.eye(4)
-                    pose[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
-                    pose[:3, 3] = pivot - pose[:3, :3] @ tip
-                    place(polaris, pose)
-                    poses.append(read(polaris))
-                calibration = pivot_calibration(np.array(poses))
-                # Register the tracker to the image: touch each fiducial with the camera's tip.
-                tips = []
-                for fiducial in phantom.fiducials_mm:
-                    pose = np.eye(4)
-                    pose[:3, :3] = Rotation.from_rotvec(rng.normal(0, 0.3, 3)).as_matrix()
-                    at = (tracker_t_s @ np.append(fiducial, 1.0))[:3] + rng.normal(
-                        0, self.touch_noise_mm / np.sqrt(3), 3
-                    )
-                    pose[:3, 3] = at - pose[:3, :3] @ tip
-                    place(polaris, pose)
-                    measured = read(polaris)
-                    tips.append(measured[:3, :3] @ calibration.tip_offset_mm + measured[:3, 3])
-                registration = registration_component(ctx, self.registration).fit(np.array(tips), phantom.fiducials_mm)
-                # View the phantom: the true camera pose gives the frame, the tracked one the overlay.
-                s_t_camera_true = look_at(eye, look)
-                place(polaris, tracker_t_s @ s_t_camera_true @ np.linalg.inv(marker_t_camera))
-                s_t_camera = registration.matrix @ read(polaris) @ marker_t_camera
-                tool_report = [
-                    {"name": name, **counts.get(name, {}), **polaris.port_info(handle)}
-                    for handle, name in sorted(polaris.names.items())
-                ]
+                outcome = augment(
+                    polaris, setup, phantom, markers, publisher, registration.fit, world[0]["name"],
+                    self.touch_noise_mm, rng,
+                )  # fmt: skip
             finally:
                 polaris.close()
-        ctx.log_json(tool_report, "tracker_tools.json")
-        tool_metrics = {
-            f"ar_tool_{entry['name']}_{kind}_frames": float(entry.get(kind, 0))
-            for entry in tool_report
-            for kind in ("valid", "missing", "out_of_volume")
-        }
-        model_points = [solid.surface_points(600, rng) for solid in phantom.solids]
-        palette = {label: np.array(publisher.color(label)[:3]) / 255 for label in phantom.materials}
-        frame = render_frame(
-            model_points, [0.35 + 0.4 * palette[s.material] for s in phantom.solids], s_t_camera_true, camera
-        )
-        positions = np.array([m.position_mm for m in markers]).reshape(-1, 3)
-        colors = [(*palette.get(m.label, np.ones(3)), 1.0) for m in markers]
-        figure = overlay_figure(
-            frame, model_points, positions, colors, [m.label for m in markers], s_t_camera, camera,
-            title=f"AR overlay: {len(markers)} markers",
-        )  # fmt: skip
-        ctx.log_figure(figure, "ar_overlay.png")
-        import matplotlib.pyplot as plt
-
-        plt.close(figure)
-        check = np.vstack([*model_points, positions])
-        true_uv, front = project(check, s_t_camera_true, camera)
-        est_uv, _ = project(check, s_t_camera, camera)
-        return {
-            "ar_pivot_rms_mm": calibration.rms_mm,
-            "ar_tip_offset_error_mm": float(np.linalg.norm(calibration.tip_offset_mm - tip)),
-            "ar_registration_fre_rms_mm": registration.fre_rms_mm,
-            "ar_reprojection_error_mean_px": float(np.nanmean(np.linalg.norm(true_uv - est_uv, axis=1)[front])),
-            **tool_metrics,
-        }
+        ctx.log_json(outcome.tool_report, "tracker_tools.json")
+        ctx.log_figure(outcome.figure, "ar_overlay.png")
+        plt.close(outcome.figure)
+        return outcome.metrics

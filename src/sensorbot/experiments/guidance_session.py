@@ -32,9 +32,10 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.experiments.guidance_phantom import _pose, emulated_driver, registration_component
+from sensorbot.experiments.guidance_common import emulated_driver, registration_component, spectral_model
 from sensorbot.guidance.live_view import LiveViewSettings, live_view_metrics, open_live_view, show_scene
 from sensorbot.guidance.openigtlink import DEFAULT_MAX_BODY_BYTES
+from sensorbot.guidance.rig import pose_from_node
 from sensorbot.guidance.scan_session import latency_metrics
 from sensorbot.registry import EXPERIMENT, ConfigError
 from sensorbot.registry.checks import check_faults, check_model_file, check_points_mm, check_port
@@ -186,7 +187,6 @@ class GuidanceSession(Experiment):
     def run(self, ctx: RunContext) -> dict[str, float]:
         from sensorbot.devices.emulator import EmulatorProcess
         from sensorbot.devices.verax import write_library
-        from sensorbot.experiments.guidance_phantom import GuidancePhantom
         from sensorbot.guidance.openigtlink import IgtlServer
         from sensorbot.guidance.phantom import Phantom
         from sensorbot.guidance.scan_session import ScanPipeline, SessionRecorder, SpectrumClassifier
@@ -201,7 +201,7 @@ class GuidanceSession(Experiment):
         ee_t_rp = EE_T_RP_SEED if self.ee_t_rp is None else np.asarray(self.ee_t_rp, dtype=float)
         world_probe = dataclasses.replace(world_robot, tool=world_robot.tool @ ee_t_rp)
         model_probe = dataclasses.replace(model_robot, tool=model_robot.tool @ ee_t_rp)
-        b_t_s = _pose(self.image_in_base, "task.image_in_base")
+        b_t_s = pose_from_node(self.image_in_base, "task.image_in_base")
         s_t_b_true = np.linalg.inv(b_t_s)
         rng = ctx.rng(21)
         touches = np.vstack([phantom.fiducials_mm, targets])
@@ -213,8 +213,9 @@ class GuidanceSession(Experiment):
         library = write_library(
             ctx.artifact_path("session/served_library.npz"), served.wavenumbers, served.intensities, served.labels
         )
-        trainer = GuidancePhantom(model_uri=self.model_uri, train=self.train, axis_cm1=self.axis_cm1)
-        classify = SpectrumClassifier(trainer._model(ctx, data), self.min_signal_counts)
+        classify = SpectrumClassifier(
+            spectral_model(ctx, data, self.model_uri, self.train, self.axis_cm1), self.min_signal_counts
+        )
         recorder = SessionRecorder(ctx.artifact_path("session/.keep").parent)
         classify.model.save(ctx.artifact_path("session/model.skops"))
 
@@ -330,7 +331,7 @@ class GuidanceSession(Experiment):
             "registration_outliers": float(len(fit.outliers)) if fit is not None else float("nan"),
             # Expected TRE at the scan targets, FLE estimated from the FRE (Fitzpatrick 1998).
             "registration_tre_mean_mm": float(np.mean(fit.tre_mm(targets))) if fit is not None else float("nan"),
-            "tracking_rate_hz": len(times) / elapsed,
+            "tracking_rate_per_s": len(times) / elapsed,
             **latency_metrics(pipeline),
             "recorded_tracking_samples_realtime": float(recorder.counts["tracking"]),
             "recorded_duplicate_samples": float(len(times) - len(np.unique(times))),

@@ -40,7 +40,7 @@ class PreprocessOnly(Experiment):
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         data: SpectralSet = ctx.build("dataset").load()
-        pipeline = Pipeline.from_context(ctx)
+        pipeline = Pipeline.from_config(ctx.node("preprocess"), where="preprocess", source=ctx.source_of("preprocess"))
         log.info("preprocessing %d spectra x %d points:\n%s", len(data), data.n_points, pipeline.describe())
         start = time.perf_counter()
         X, axis = pipeline.fit_transform(data.intensities, data.wavenumbers)

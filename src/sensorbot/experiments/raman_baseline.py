@@ -16,9 +16,10 @@ from sklearn.metrics import accuracy_score, balanced_accuracy_score
 from sklearn.pipeline import Pipeline
 
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.reporting import log_leaks
 from sensorbot.registry import EXPERIMENT, ConfigError
 from sensorbot.spectra.binning import resample
-from sensorbot.spectra.evaluation.leaks import DEFAULT_TOLERANCE, find_leaks, log_leaks, spectrum_ids
+from sensorbot.spectra.evaluation.leaks import DEFAULT_TOLERANCE, find_leaks, spectrum_ids
 
 log = logging.getLogger(__name__)
 

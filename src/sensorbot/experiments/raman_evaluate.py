@@ -13,8 +13,9 @@ import logging
 from typing import Any, ClassVar
 
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.reporting import build_pipeline, component_title, log_evaluation, log_nested
 from sensorbot.registry import EXPERIMENT
-from sensorbot.spectra.classification import Selection, build_pipeline, component_title, evaluate, log_evaluation
+from sensorbot.spectra.classification import Selection, evaluate
 from sensorbot.spectra.evaluation.folds import Evaluator
 from sensorbot.spectra.evaluation.nested import NestedEvaluator
 
@@ -60,7 +61,7 @@ class RamanEvaluate(Experiment):
         title = component_title(ctx)
         log.info("%s: %d spectra, classes %s, evaluator %s", title, len(data), data.classes, evaluator.kind)
         if isinstance(evaluator, NestedEvaluator):
-            metrics = evaluator.run(ctx, data, title, self.fast)
+            metrics = log_nested(ctx, evaluator, data, title, self.fast)
             log.info(
                 "nested %s: outer accuracy %.4f, balanced %.4f over %d folds",
                 title,

@@ -32,4 +32,4 @@ class RamanLeaveOneOut(RamanEvaluate):
         self.missing_class = missing_class
 
     def evaluator(self, ctx: RunContext) -> Evaluator:
-        return LeaveOneOutEvaluator(self.missing_class)
+        return LeaveOneOutEvaluator(missing_class=self.missing_class)

@@ -16,8 +16,8 @@ import pandas as pd
 
 from sensorbot.experiments.base import RunContext
 from sensorbot.experiments.raman_plots import RamanPlots, build_plots, prepare_inputs, render_plots, safe_stem
+from sensorbot.experiments.reporting import save_figure
 from sensorbot.registry import EXPERIMENT
-from sensorbot.spectra.plots.base import save_figure
 from sensorbot.spectra.plots.interpretation import FittedPeaksPlot
 
 log = logging.getLogger(__name__)

@@ -30,10 +30,11 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.reporting import build_pipeline, save_figure
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.spectra.classification import Selection, build_pipeline, evaluate, preprocess_once
+from sensorbot.spectra.classification import Selection, evaluate, preprocess_once
 from sensorbot.spectra.model import SpectralSet
-from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped, save_figure
+from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped
 
 log = logging.getLogger(__name__)
 

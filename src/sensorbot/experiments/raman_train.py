@@ -16,9 +16,10 @@ import numpy as np
 from sklearn.metrics import accuracy_score, balanced_accuracy_score
 
 from sensorbot.experiments.base import Experiment, RunContext
+from sensorbot.experiments.reporting import build_pipeline, component_title, log_leaks
 from sensorbot.registry import EXPERIMENT, ConfigError, to_plain
-from sensorbot.spectra.classification import Selection, build_pipeline, component_title
-from sensorbot.spectra.evaluation.leaks import find_leaks, log_leaks, spectrum_ids
+from sensorbot.spectra.classification import Selection
+from sensorbot.spectra.evaluation.leaks import find_leaks, spectrum_ids
 from sensorbot.spectra.model_bundle import PYFUNC_CODE, fit_spectral_model
 
 log = logging.getLogger(__name__)

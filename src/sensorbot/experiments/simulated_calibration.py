@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 
@@ -35,14 +35,13 @@ from sensorbot.calibration.uncertainty import (
     intrinsic_model_error,
     predicted_model_error,
 )
+from sensorbot.experiments.base import RunContext
 from sensorbot.kinematics.dh import PARAMETER_FIELDS, DHRobot
 from sensorbot.kinematics.robot_model import robot_to_yaml
 from sensorbot.merit import ratio
 from sensorbot.registry import ConfigError
 from sensorbot.registry.checks import check_points_mm
-
-if TYPE_CHECKING:  # the experiments package imports this module; no runtime import back
-    from sensorbot.experiments.base import RunContext
+from sensorbot.registry.declare import Doc, Ge, Gt, Lt, Unit, declared
 
 log = logging.getLogger(__name__)
 
@@ -125,11 +124,13 @@ def error_histogram(
     plt.close(fig)
 
 
+@declared
 class SimulatedCalibration:
     """Ideal (no noise) or noisy simulation of fixed-point calibration and registration.
 
     The registered experiments (``calibration_ideal``, ``calibration_noisy``) combine this with
-    :class:`sensorbot.experiments.base.Experiment`.
+    :class:`sensorbot.experiments.base.Experiment` and give the joint noise (``revolute_noise_rad``,
+    ``prismatic_noise_mm``: half-widths of the uniform noise) and ``target_intrinsic_error_mm``.
     """
 
     nodes: ClassVar[dict[str, str]] = {
@@ -139,44 +140,17 @@ class SimulatedCalibration:
         "registration": "registration",
     }
 
-    def __init__(
-        self,
-        revolute_noise_rad: float = 1e-3,
-        prismatic_noise_mm: float = 1.0,
-        protocols: dict[str, dict[str, int]] | None = None,
-        fixed_points: int | None = None,
-        configurations_per_point: int | None = None,
-        fixed_points_mm: list[list[float]] | None = None,
-        n_registration_points: int = 7,
-        n_evaluation_configurations: int = 1000,
-        min_separation_mm: float = 10.0,
-        confidence: float = 0.95,
-        target_intrinsic_error_mm: float | None = None,
-    ) -> None:
-        if revolute_noise_rad < 0 or prismatic_noise_mm < 0:
-            raise ValueError("joint noise half-widths must be ≥ 0")
-        check_points_mm("fixed_points_mm", fixed_points_mm)
-        if n_registration_points < 3:
-            raise ValueError(
-                f"n_registration_points: {n_registration_points}; the registration needs at least three points"
-            )
-        if n_evaluation_configurations < 2:
-            raise ValueError("n_evaluation_configurations: need at least 2 for a confidence interval")
-        self.revolute_noise_rad = revolute_noise_rad
-        self.prismatic_noise_mm = prismatic_noise_mm
-        self.protocols = protocols
-        self.fixed_points = fixed_points
-        self.configurations_per_point = configurations_per_point
-        self.fixed_points_mm = fixed_points_mm
-        self.n_registration_points = n_registration_points
-        self.n_evaluation_configurations = n_evaluation_configurations
-        self.min_separation_mm = min_separation_mm
-        self.confidence = confidence
-        if target_intrinsic_error_mm is not None and target_intrinsic_error_mm <= 0:
-            raise ValueError(
-                f"target_intrinsic_error_mm: {target_intrinsic_error_mm}; expected a positive length in mm"
-            )
-        self.target_intrinsic_error_mm = target_intrinsic_error_mm
+    protocols: dict[str, dict[str, int]] | None = None
+    fixed_points: Annotated[int, Ge(1), Doc("fixed points; default: seed Table 5.5 for the robot")] | None = None
+    configurations_per_point: Annotated[int, Ge(1), Doc("default: seed Table 5.5 for the robot")] | None = None
+    fixed_points_mm: list[list[float]] | None = None
+    n_registration_points: Annotated[int, Ge(3), Doc("random configurations the registration touches")] = 7
+    n_evaluation_configurations: Annotated[int, Ge(2), Doc("noise-free configurations evaluated")] = 1000
+    min_separation_mm: Annotated[float, Ge(0), Unit("mm"), Doc("least distance between fixed points")] = 10.0
+    confidence: Annotated[float, Gt(0), Lt(1), Doc("level of the confidence intervals")] = 0.95
+
+    def check_relations(self) -> None:
+        check_points_mm("fixed_points_mm", self.fixed_points_mm)
 
     def protocol(self, robot_choice: str | None) -> tuple[int, int]:
         table = {**SEED_PROTOCOLS, **(self.protocols or {})}

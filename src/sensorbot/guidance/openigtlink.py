@@ -125,15 +125,6 @@ def pack_transform(device_name: str, matrix: np.ndarray, timestamp_s: float | No
     return pack_message("TRANSFORM", device_name, transform_body(matrix), timestamp_s)
 
 
-def decode_transform(body: bytes) -> np.ndarray:
-    if len(body) != 48:
-        raise ValueError(f"TRANSFORM body has {len(body)} bytes, expected 48")
-    values = np.frombuffer(body, dtype=">f4").astype(float)
-    out = np.eye(4)
-    out[:3, 0], out[:3, 1], out[:3, 2], out[:3, 3] = values[0:3], values[3:6], values[6:9], values[9:12]
-    return out
-
-
 def point_body(points: Sequence[PointItem]) -> bytes:
     return b"".join(
         POINT_ELEMENT.pack(
@@ -152,25 +143,10 @@ def pack_points(device_name: str, points: Sequence[PointItem], timestamp_s: floa
     return pack_message("POINT", device_name, point_body(points), timestamp_s)
 
 
-def decode_points(body: bytes) -> list[PointItem]:
-    if len(body) % POINT_ELEMENT.size:
-        raise ValueError(f"POINT body of {len(body)} bytes is not a multiple of {POINT_ELEMENT.size}")
-    out = []
-    for offset in range(0, len(body), POINT_ELEMENT.size):
-        name, group, r, g, b, a, x, y, z, diameter, owner = POINT_ELEMENT.unpack_from(body, offset)
-        out.append(PointItem(_text(name), (x, y, z), (r, g, b, a), diameter, _text(group), _text(owner)))
-    return out
-
-
 def pack_string(device_name: str, text: str, timestamp_s: float | None = None) -> bytes:
     raw = text.encode("utf-8")
     encoding = 3 if raw.isascii() else 106
     return pack_message("STRING", device_name, struct.pack(">HH", encoding, len(raw)) + raw, timestamp_s)
-
-
-def decode_string(body: bytes) -> str:
-    encoding, length = struct.unpack_from(">HH", body)
-    return body[4 : 4 + length].decode("ascii" if encoding == 3 else "utf-8")
 
 
 STATUS_OK, STATUS_NOT_READY, STATUS_DISABLED = 1, 6, 13

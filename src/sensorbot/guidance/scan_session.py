@@ -276,8 +276,9 @@ def latency_percentiles_ms(
 
 
 def latency_metrics(pipeline: ScanPipeline) -> dict[str, float]:
-    """``tracking_latency_{p50,p99,max}_ms`` and ``marker_latency_*_ms`` of a pipeline's samples."""
+    """``tracking_latency_{p50,p99,max}_s`` and ``marker_latency_*_s`` of a pipeline's samples (metric
+    durations are in seconds, like every ``_s`` metric)."""
     metrics = {}
     for stream, times in (("tracking", pipeline.tracking_times_s), ("marker", pipeline.marker_times_s)):
-        metrics.update({f"{stream}_latency_{k}_ms": v for k, v in latency_percentiles_ms(times).items()})
+        metrics.update({f"{stream}_latency_{k}_s": v / 1e3 for k, v in latency_percentiles_ms(times).items()})
     return metrics

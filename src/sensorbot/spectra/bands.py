@@ -23,11 +23,13 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import ANALYSIS, INPUT_PATH, ConfigError
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 from sensorbot.spectra.readers.base import resolve_path
 
 log = logging.getLogger(__name__)
@@ -161,6 +163,7 @@ def _row_problem(row: dict[str, str]) -> str | None:
 
 
 @ANALYSIS.register("band_lookup")
+@declared
 class BandLookup:
     """Assign components to peak positions from a band table (seed §3.5.5 "peak lookup").
 
@@ -170,19 +173,12 @@ class BandLookup:
     bands of these categories (e.g. ``[protein, lipid, nucleic_acid]`` for tissue; None = all).
     """
 
-    def __init__(
-        self,
-        path: INPUT_PATH | None = None,
-        extra_paths: list[INPUT_PATH] | None = None,
-        tolerance_cm: float = 8.0,
-        categories: list[str] | None = None,
-    ) -> None:
-        if tolerance_cm < 0:
-            raise ValueError(f"band_lookup: tolerance_cm must be ≥ 0 cm^-1, got {tolerance_cm}")
-        self.path = path
-        self.extra_paths = extra_paths
-        self.tolerance_cm = tolerance_cm
-        self.categories = categories
+    path: INPUT_PATH | None = None
+    extra_paths: list[INPUT_PATH] | None = None
+    tolerance_cm: Annotated[float, Ge(0), Unit("cm⁻¹"), Doc("largest peak-to-band distance that matches")] = 8.0
+    categories: Annotated[list[str] | None, Doc("band categories kept; null = all")] = None
+
+    def check_relations(self) -> None:
         self._paths()  # a missing file is a config error now, not at the first lookup
 
     def _paths(self) -> list[Path]:

@@ -1,5 +1,6 @@
 """Shared steps of the classification experiments (``raman_loo``, ``raman_evaluate``, ``raman_train``,
-``raman_classify``): choose spectra and labels, preprocess, evaluate, log results.
+``raman_classify``): choose spectra and labels, preprocess, evaluate (the experiments log the results,
+:mod:`sensorbot.experiments.reporting`).
 
 Selection and labels (task keys, all optional): ``select`` keeps spectra whose metadata match
 (``{water: [FW, ref]}``; ``label`` selects by class); ``exclude`` drops matches; ``label_key`` takes
@@ -17,19 +18,15 @@ per fold instead. Spectra that fail preprocessing are dropped from the evaluatio
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from sensorbot.registry import ConfigError
 from sensorbot.spectra.binning import resample
-from sensorbot.spectra.evaluation import results as tables
 from sensorbot.spectra.evaluation.engine import CrossValidation, cross_validate
 from sensorbot.spectra.evaluation.folds import Evaluator, Fold
-from sensorbot.spectra.evaluation.leaks import find_leaks, log_leaks, spectrum_ids
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 from sensorbot.spectra.preprocessing.pipeline import Pipeline
@@ -166,47 +163,3 @@ def _evaluate_refitting_preprocessing(
         merged.missing_class_folds += r.missing_class_folds
     merged.predicted = merged.predicted.astype(str)
     return merged, data, {}
-
-
-def log_evaluation(
-    ctx: Any, result: CrossValidation, data: SpectralSet, failures: Mapping[int, str], title: str
-) -> dict[str, float]:
-    """Write the evaluation artifacts (predictions, confusion matrix, per-fold and per-group tables,
-    failures, the leak check's ``leaks.tsv``), log the standard plots (confusion matrix and per-group
-    pie charts, seed Fig. 3.5) and return the flat metrics (the leak check's included)."""
-    metrics = tables.metrics(result)
-    metrics["n_spectra"] = float(len(data) + len(failures))
-    metrics["n_preprocessing_failures"] = float(len(failures))
-    metrics["n_classes"] = float(result.classes.size)
-    leaks = find_leaks(data.intensities, [(f.train, f.test) for f in result.folds], spectrum_ids(data))
-    metrics.update(log_leaks(ctx, leaks))
-    ctx.log_text(tables.predictions_frame(result, data.metadata).to_csv(sep="\t", index=False), "predictions.tsv")
-    ctx.log_text(tables.confusion_frame(result).to_csv(sep="\t"), "confusion_matrix.tsv")
-    ctx.log_text(tables.per_fold_frame(result).to_csv(sep="\t", index=False), "per_fold.tsv")
-    ctx.log_text(tables.accuracy_table({title: result}), "accuracy_table.tsv")
-    if failures:
-        frame = pd.DataFrame({"index": list(failures), "reason": list(failures.values())})
-        ctx.log_text(frame.to_csv(sep="\t", index=False), "preprocessing_failures.tsv")
-    from sensorbot.spectra.plots.evaluation import log_evaluation_plots
-
-    tested = result.tested
-    log_evaluation_plots(ctx, result.labels[tested], result.predicted[tested], list(result.classes))
-    return metrics
-
-
-def component_title(ctx: Any) -> str:
-    """``feature+classifier`` names of the run, for table rows and figure titles."""
-    names = []
-    for key in ("feature", "classifier"):
-        node = ctx.node(key)
-        names.append(node.get("name", key) if isinstance(node, Mapping) else str(node))
-    return "+".join(names)
-
-
-def build_pipeline(ctx: Any) -> Pipeline | None:
-    """The preprocessing pipeline of the run (``preprocess`` config node), or ``None`` if there is none."""
-    from omegaconf import OmegaConf
-
-    if OmegaConf.select(ctx.cfg, "preprocess") is None:
-        return None
-    return Pipeline.from_context(ctx, "preprocess")

@@ -16,13 +16,14 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
 from sklearn.cross_decomposition import PLSRegression
 
 from sensorbot.registry import ANALYSIS, ConfigError
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 from sensorbot.spectra.bands import BandLookup
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.peaks import PeakCharacterization, PeakResult
@@ -118,6 +119,7 @@ def contiguous_runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 @ANALYSIS.register("discriminating_regions")
+@declared
 class DiscriminatingRegions:
     """PLS regression of a 0/1 group response on intensities; large coefficients mark the regions (§3.5.4.3).
 
@@ -128,29 +130,16 @@ class DiscriminatingRegions:
     narrower than this (cm⁻¹; 0 keeps single points).
     """
 
-    def __init__(
-        self,
-        groups: dict[str, list[str]] | None = None,
-        n_components: int = 2,
-        threshold: float = 0.5,
-        threshold_mode: Literal["relative", "absolute"] = "relative",
-        scale: bool = False,
-        min_width_cm: float = 0.0,
-    ) -> None:
-        if n_components < 1:
-            raise ValueError(f"discriminating_regions: n_components must be ≥ 1, got {n_components}")
-        if threshold < 0 or (threshold_mode == "relative" and threshold > 1):
-            raise ValueError(
-                f"discriminating_regions: threshold {threshold} must be in [0, 1] (relative) or ≥ 0 (absolute)"
-            )
-        if min_width_cm < 0:
-            raise ValueError(f"discriminating_regions: min_width_cm must be ≥ 0 cm^-1, got {min_width_cm}")
-        self.groups = groups
-        self.n_components = n_components
-        self.threshold = threshold
-        self.threshold_mode = threshold_mode
-        self.scale = scale
-        self.min_width_cm = min_width_cm
+    groups: Annotated[dict[str, list[str]] | None, Doc("two group names -> their labels; null = the two labels")] = None
+    n_components: Annotated[int, Ge(1), Doc("PLS latent variables")] = 2
+    threshold: Annotated[float, Ge(0), Doc("coefficient threshold; <= 1 when relative")] = 0.5
+    threshold_mode: Literal["relative", "absolute"] = "relative"
+    scale: Annotated[bool, Doc("standardise every wavenumber before the regression")] = False
+    min_width_cm: Annotated[float, Ge(0), Unit("cm⁻¹"), Doc("narrower regions are dropped")] = 0.0
+
+    def check_relations(self) -> None:
+        if self.threshold_mode == "relative" and self.threshold > 1:
+            raise ValueError(f"threshold {self.threshold} must be in [0, 1] with threshold_mode relative")
 
     def analyse(self, data: SpectralSet) -> RegionResult:
         names, members, response = two_groups(data, self.groups)

@@ -370,7 +370,9 @@ class SpectralLibrary:
         """Read files/folders (groups from subfolders, as the ``files`` dataset) and store them."""
         from sensorbot.spectra.readers.files import FilesDataset
 
-        return self.import_spectra(FilesDataset(list(paths), pattern=pattern, reader=reader).load_spectra(), **kwargs)
+        return self.import_spectra(
+            FilesDataset(paths=list(paths), pattern=pattern, reader=reader).load_spectra(), **kwargs
+        )
 
     # -- queries --------------------------------------------------------------------------------
 

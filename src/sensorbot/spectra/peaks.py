@@ -34,7 +34,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
@@ -42,6 +42,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy.optimize import least_squares, minimize
 
 from sensorbot.registry import ANALYSIS
+from sensorbot.registry.declare import Doc, Ge, Gt, Lt, Unit, declared
 from sensorbot.spectra.model import SpectralSet
 
 log = logging.getLogger(__name__)
@@ -160,6 +161,7 @@ class PeakResult:
 
 
 @ANALYSIS.register("peak_characterization")
+@declared
 class PeakCharacterization:
     """Find and fit the peaks of spectra (seed §3.5.4.2, Eq. 3.1); see the module docs for the algorithm.
 
@@ -174,47 +176,24 @@ class PeakCharacterization:
     150 cm⁻¹, above the laser-line filter's edge; null = the axis end).
     """
 
-    def __init__(
-        self,
-        window_cm: float = 9.0,
-        min_height_fraction: float = 0.01,
-        method: Literal["nelder_mead", "least_squares", "both"] = "nelder_mead",
-        skew: bool = False,
-        baseline: Literal["none", "linear"] = "none",
-        min_points: int = 5,
-        target: Literal["group_means", "spectra"] = "group_means",
-        max_iterations: int = 4000,
-        min_r2: float = 0.9,
-        search_start_cm: float | None = 150.0,
-        search_stop_cm: float | None = None,
-    ) -> None:
-        if window_cm <= 0:
-            raise ValueError(f"peak_characterization: window_cm must be > 0 cm^-1, got {window_cm}")
-        if not 0.0 <= min_height_fraction < 1.0:
-            raise ValueError(f"peak_characterization: min_height_fraction must be in [0, 1), got {min_height_fraction}")
-        n_params = 5 if skew else 4
-        if min_points < n_params:
-            raise ValueError(
-                f"peak_characterization: min_points must be ≥ {n_params} (the model's parameters), got {min_points}"
-            )
-        if max_iterations < 10:
-            raise ValueError(f"peak_characterization: max_iterations must be ≥ 10, got {max_iterations}")
-        self.window_cm = window_cm
-        self.min_height_fraction = min_height_fraction
-        self.method = method
-        self.skew = skew
-        self.baseline = baseline
-        self.min_points = min_points
-        self.target = target
-        self.max_iterations = max_iterations
-        if search_start_cm is not None and search_stop_cm is not None and search_stop_cm <= search_start_cm:
-            raise ValueError(
-                f"peak_characterization: search_stop_cm ({search_stop_cm}) must exceed "
-                f"search_start_cm ({search_start_cm}) (cm^-1)"
-            )
-        self.min_r2 = min_r2
-        self.search_start_cm = search_start_cm
-        self.search_stop_cm = search_stop_cm
+    window_cm: Annotated[float, Gt(0), Unit("cm⁻¹"), Doc("sliding-window width")] = 9.0
+    min_height_fraction: Annotated[float, Ge(0), Lt(1), Doc("smallest peak height over the spectrum maximum")] = 0.01
+    method: Literal["nelder_mead", "least_squares", "both"] = "nelder_mead"
+    skew: Annotated[bool, Doc("fit the extra skew parameter")] = False
+    baseline: Literal["none", "linear"] = "none"
+    min_points: Annotated[int, Ge(4), Unit("points"), Doc("fewest points of a fitted region; >= 5 with skew")] = 5
+    target: Literal["group_means", "spectra"] = "group_means"
+    max_iterations: Annotated[int, Ge(10), Doc("per fit and method")] = 4000
+    min_r2: Annotated[float, Doc("fits with a lower R² are listed as poor")] = 0.9
+    search_start_cm: Annotated[float | None, Unit("cm⁻¹"), Doc("start of the peak search; null = axis start")] = 150.0
+    search_stop_cm: Annotated[float | None, Unit("cm⁻¹"), Doc("end of the peak search; null = axis end")] = None
+
+    def check_relations(self) -> None:
+        if self.skew and self.min_points < 5:
+            raise ValueError(f"min_points must be >= 5 with skew (the model's parameters), got {self.min_points}")
+        start, stop = self.search_start_cm, self.search_stop_cm
+        if start is not None and stop is not None and stop <= start:
+            raise ValueError(f"search_stop_cm ({stop}) must exceed search_start_cm ({start}) (cm^-1)")
 
     @property
     def methods(self) -> list[FitMethod]:

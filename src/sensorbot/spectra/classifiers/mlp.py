@@ -17,8 +17,8 @@ inert. Fitted weights are kept as numpy arrays, so the estimator is skops-serial
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -26,6 +26,7 @@ from sklearn.utils.multiclass import unique_labels
 from sklearn.utils.validation import check_array, check_is_fitted, check_X_y
 
 from sensorbot.registry import CLASSIFIER
+from sensorbot.registry.declare import Doc, Ge, Gt, declared
 
 Activation = Literal["tanh", "relu", "logistic"]
 Output = Literal["sigmoid", "softmax"]
@@ -221,6 +222,7 @@ def _train(x, t, w, Ws, bs, activation: str, opt, settings: MLPSettings) -> None
 
 
 @CLASSIFIER.register("mlp")
+@declared
 class MLPClassifier(ClassifierMixin, BaseEstimator):
     """Torch multilayer perceptron; defaults are the seed's network (10 tanh hidden units, sigmoid outputs).
 
@@ -233,36 +235,18 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
     output units.
     """
 
-    def __init__(
-        self,
-        hidden_sizes: list[int] = [10],  # noqa: B006 - sklearn estimators keep the given value as is
-        activation: Activation = "tanh",
-        output: Output = "sigmoid",
-        optimizer: Optimizer = "adam",
-        epochs: int = 500,
-        learning_rate: float = 0.01,
-        weight_decay: float = 0.0,
-        momentum: float = 0.9,
-        standardize: bool = True,
-        seed: int = 0,
-    ) -> None:
-        if any(int(h) < 1 for h in hidden_sizes):
-            raise ValueError(f"mlp: hidden_sizes must be positive unit counts, got {list(hidden_sizes)}")
-        if epochs < 1 or learning_rate <= 0 or weight_decay < 0:
-            raise ValueError(
-                f"mlp: need epochs ≥ 1, learning_rate > 0, weight_decay ≥ 0 "
-                f"(got {epochs}, {learning_rate}, {weight_decay})"
-            )
-        self.hidden_sizes = hidden_sizes
-        self.activation = activation
-        self.output = output
-        self.optimizer = optimizer
-        self.epochs = epochs
-        self.learning_rate = learning_rate
-        self.weight_decay = weight_decay
-        self.momentum = momentum
-        self.standardize = standardize
-        self.seed = seed
+    hidden_sizes: Annotated[list[Annotated[int, Ge(1)]], Doc("units per hidden layer")] = field(
+        default_factory=lambda: [10]
+    )
+    activation: Activation = "tanh"
+    output: Output = "sigmoid"
+    optimizer: Optimizer = "adam"
+    epochs: Annotated[int, Ge(1), Doc("full-batch training epochs")] = 500
+    learning_rate: Annotated[float, Gt(0)] = 0.01
+    weight_decay: Annotated[float, Ge(0), Doc("L2 penalty")] = 0.0
+    momentum: Annotated[float, Doc("SGD momentum (optimizer sgd only)")] = 0.9
+    standardize: Annotated[bool, Doc("scale inputs to zero mean and unit variance")] = True
+    seed: Annotated[int, Doc("seed of the initial weights")] = 0
 
     def settings(self) -> MLPSettings:
         return MLPSettings(

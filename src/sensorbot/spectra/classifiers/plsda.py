@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.cross_decomposition import PLSRegression
@@ -9,6 +11,7 @@ from sklearn.utils.multiclass import unique_labels
 from sklearn.utils.validation import check_array, check_is_fitted, check_X_y
 
 from sensorbot.registry import CLASSIFIER
+from sensorbot.registry.declare import Doc, Ge, declared
 
 
 def one_hot(y: np.ndarray, classes: np.ndarray) -> np.ndarray:
@@ -16,6 +19,7 @@ def one_hot(y: np.ndarray, classes: np.ndarray) -> np.ndarray:
 
 
 @CLASSIFIER.register("plsda")
+@declared
 class PLSDAClassifier(ClassifierMixin, BaseEstimator):
     """PLS regression of one-hot labels on the features; the class is the largest predicted indicator.
 
@@ -24,11 +28,8 @@ class PLSDAClassifier(ClassifierMixin, BaseEstimator):
     capped by the data at fit time with a clear error.
     """
 
-    def __init__(self, n_components: int = 5, scale: bool = False) -> None:
-        if n_components < 1:
-            raise ValueError(f"plsda: n_components must be ≥ 1, got {n_components}")
-        self.n_components = n_components
-        self.scale = scale
+    n_components: Annotated[int, Ge(1), Doc("PLS latent variables")] = 5
+    scale: Annotated[bool, Doc("standardise every feature before the regression")] = False
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> PLSDAClassifier:
         X, y = check_X_y(X, y, dtype=np.float64)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -11,9 +11,11 @@ from sklearn.svm import SVC
 from sklearn.utils.validation import check_is_fitted
 
 from sensorbot.registry import CLASSIFIER
+from sensorbot.registry.declare import Doc, Ge, Gt, declared
 
 
 @CLASSIFIER.register("svm")
+@declared
 class SVMClassifier(ClassifierMixin, BaseEstimator):
     """Multi-class SVC (one-vs-one inside libsvm) with a selectable kernel and calibrated confidences.
 
@@ -27,31 +29,15 @@ class SVMClassifier(ClassifierMixin, BaseEstimator):
     ``scale`` (1 / (n_features · Var X)), ``auto`` (1 / n_features) or a number.
     """
 
-    def __init__(
-        self,
-        C: float = 1.0,
-        kernel: Literal["linear", "poly", "rbf", "sigmoid"] = "rbf",
-        degree: int = 3,
-        gamma: float | Literal["scale", "auto"] = "scale",
-        coef0: float = 0.0,
-        class_weight: Literal["balanced"] | None = None,
-        probability: bool = True,
-        calibration_folds: int = 5,
-        random_state: int = 0,
-    ) -> None:
-        if C <= 0:
-            raise ValueError(f"svm: C must be > 0, got {C}")
-        if calibration_folds < 2:
-            raise ValueError(f"svm: calibration_folds must be ≥ 2, got {calibration_folds}")
-        self.C = C
-        self.kernel = kernel
-        self.degree = degree
-        self.gamma = gamma
-        self.coef0 = coef0
-        self.class_weight = class_weight
-        self.probability = probability
-        self.calibration_folds = calibration_folds
-        self.random_state = random_state
+    C: Annotated[float, Gt(0), Doc("inverse regularisation strength")] = 1.0
+    kernel: Literal["linear", "poly", "rbf", "sigmoid"] = "rbf"
+    degree: Annotated[int, Doc("degree of the poly kernel")] = 3
+    gamma: Annotated[float | Literal["scale", "auto"], Doc("kernel coefficient (rbf, poly, sigmoid)")] = "scale"
+    coef0: Annotated[float, Doc("independent term of the poly and sigmoid kernels")] = 0.0
+    class_weight: Literal["balanced"] | None = None
+    probability: Annotated[bool, Doc("Platt-calibrated predict_proba")] = True
+    calibration_folds: Annotated[int, Ge(2), Doc("internal folds of the Platt calibration")] = 5
+    random_state: Annotated[int, Doc("seed of the calibration split")] = 0
 
     def _svc(self) -> SVC:
         return SVC(

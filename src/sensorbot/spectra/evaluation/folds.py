@@ -18,15 +18,20 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 
 from sensorbot.registry import EVALUATOR, ConfigError
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.model import SpectralSet
 
 MissingClass = Literal["error", "allow"]
+MissingClassOption = Annotated[
+    MissingClass, Doc("a test class absent from a fold's training spectra: error, or allow (misclassified)")
+]
+NSplits = Annotated[int, Ge(2), Doc("number of folds")]
 
 
 @dataclass(frozen=True)
@@ -94,11 +99,11 @@ class Evaluator(ABC):
 
 
 @EVALUATOR.register("leave_one_out")
+@declared
 class LeaveOneOutEvaluator(Evaluator):
     """Every spectrum once as the test set, trained on all others (seed §3.5.4)."""
 
-    def __init__(self, missing_class: MissingClass = "error") -> None:
-        self.missing_class = missing_class
+    missing_class: MissingClassOption = "error"
 
     def split(self, data: SpectralSet) -> list[Fold]:
         n = len(data)
@@ -109,12 +114,12 @@ class LeaveOneOutEvaluator(Evaluator):
 
 
 @EVALUATOR.register("leave_one_group_out")
+@declared
 class LeaveOneGroupOutEvaluator(Evaluator):
     """Hold out all spectra of one value of metadata field ``key`` per fold (patient, mouse, instrument)."""
 
-    def __init__(self, key: str, missing_class: MissingClass = "error") -> None:
-        self.key = key
-        self.missing_class = missing_class
+    key: Annotated[str, Doc("metadata field whose values are the groups")]
+    missing_class: MissingClassOption = "error"
 
     def split(self, data: SpectralSet) -> list[Fold]:
         groups = group_values(data, self.key, "evaluator.key")
@@ -127,17 +132,19 @@ class LeaveOneGroupOutEvaluator(Evaluator):
 
 
 @EVALUATOR.register("split")
+@declared
 class SplitEvaluator(Evaluator):
     """One fold: train on spectra whose field ``key`` is in ``train``, test on those in ``test``."""
 
-    def __init__(self, key: str, train: list[str], test: list[str], missing_class: MissingClass = "error") -> None:
-        overlap = sorted(set(map(str, train)) & set(map(str, test)))
+    key: Annotated[str, Doc("metadata field that splits the spectra")]
+    train: Annotated[list[str], Doc("values of key trained on")]
+    test: Annotated[list[str], Doc("values of key tested on")]
+    missing_class: MissingClassOption = "error"
+
+    def check_relations(self) -> None:
+        overlap = sorted(set(map(str, self.train)) & set(map(str, self.test)))
         if overlap:
-            raise ValueError(f"split: values {overlap} are in both train and test")
-        self.key = key
-        self.train = train
-        self.test = test
-        self.missing_class = missing_class
+            raise ValueError(f"train/test: values {overlap} are in both train and test; each must be on one side")
 
     def split(self, data: SpectralSet) -> list[Fold]:
         groups = group_values(data, self.key, "evaluator.key")
@@ -153,18 +160,14 @@ class SplitEvaluator(Evaluator):
 
 
 @EVALUATOR.register("stratified_kfold")
+@declared
 class StratifiedKFoldEvaluator(Evaluator):
     """scikit-learn's stratified k-fold (class proportions kept in every fold), shuffled with ``seed``."""
 
-    def __init__(
-        self, n_splits: int = 5, shuffle: bool = True, seed: int = 0, missing_class: MissingClass = "error"
-    ) -> None:
-        if n_splits < 2:
-            raise ValueError(f"stratified_kfold: n_splits must be ≥ 2, got {n_splits}")
-        self.n_splits = n_splits
-        self.shuffle = shuffle
-        self.seed = seed
-        self.missing_class = missing_class
+    n_splits: NSplits = 5
+    shuffle: bool = True
+    seed: Annotated[int, Doc("seed of the shuffle")] = 0
+    missing_class: MissingClassOption = "error"
 
     def split(self, data: SpectralSet) -> list[Fold]:
         counts = {c: int(np.count_nonzero(data.labels == c)) for c in data.classes}
@@ -184,20 +187,16 @@ class StratifiedKFoldEvaluator(Evaluator):
 
 
 @EVALUATOR.register("group_kfold")
+@declared
 class GroupKFoldEvaluator(Evaluator):
     """k folds with every value of metadata field ``key`` (mouse, patient) in exactly one, class proportions
     kept as far as the groups allow (scikit-learn's ``StratifiedGroupKFold``, shuffled with ``seed``)."""
 
-    def __init__(
-        self, key: str, n_splits: int = 5, shuffle: bool = True, seed: int = 0, missing_class: MissingClass = "error"
-    ) -> None:
-        if n_splits < 2:
-            raise ValueError(f"group_kfold: n_splits must be ≥ 2, got {n_splits}")
-        self.key = key
-        self.n_splits = n_splits
-        self.shuffle = shuffle
-        self.seed = seed
-        self.missing_class = missing_class
+    key: Annotated[str, Doc("metadata field whose values are the groups")]
+    n_splits: NSplits = 5
+    shuffle: bool = True
+    seed: Annotated[int, Doc("seed of the shuffle")] = 0
+    missing_class: MissingClassOption = "error"
 
     def split(self, data: SpectralSet) -> list[Fold]:
         groups = group_values(data, self.key, "evaluator.key")

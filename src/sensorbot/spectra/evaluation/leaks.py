@@ -15,7 +15,6 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -115,13 +114,3 @@ def find_leaks(
     columns = ["train_index", "test_index", "train_id", "test_id", "kind", "relative_distance", "content_hash"]
     pairs = pd.DataFrame(sorted(rows.values()), columns=columns)
     return LeakReport(pairs, tolerance)
-
-
-def log_leaks(ctx: Any, report: LeakReport) -> dict[str, float]:
-    """Write ``leaks.tsv`` (every pair), warn with the ids, and return the leak metrics."""
-    if report.pairs.empty:
-        log.info("leak check: %s", report.describe())
-    else:
-        log.warning("leak check: %s", report.describe())
-    ctx.log_text(report.pairs.to_csv(sep="\t", index=False), "leaks.tsv")
-    return report.metrics()

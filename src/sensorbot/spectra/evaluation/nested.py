@@ -23,7 +23,8 @@ A range is ``{low, high, step}`` (inclusive, integers if all three are) or ``{lo
 Per-spectrum preprocessing (no step learns from its training batch) is computed once per distinct
 preprocess config for all spectra: each spectrum is processed on its own, so nothing of a test
 spectrum reaches another. A pipeline with a learning step (EMSC's reference) is refitted on every
-inner and outer training set. Logged: outer accuracy and balanced accuracy (the standard evaluation
+inner and outer training set. :meth:`NestedEvaluator.evaluate` returns, and the ``raman_evaluate``
+experiment logs: the outer predictions (accuracy, balanced accuracy and the standard evaluation
 artifacts), the parameters chosen in every outer fold and their spread, every inner score, and — with
 ``search: grid`` and ``report_non_nested`` — each candidate's outer score and the best of them: the
 figure a non-nested search would have reported, whose difference to the nested one is the optimism.
@@ -38,7 +39,7 @@ import math
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -46,6 +47,7 @@ from omegaconf import OmegaConf
 from sklearn.metrics import accuracy_score, balanced_accuracy_score
 
 from sensorbot.registry import CLASSIFIER, EVALUATOR, FEATURE, ConfigError, build
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.evaluation.engine import CrossValidation, cross_validate
 from sensorbot.spectra.evaluation.folds import Evaluator, Fold, MissingClass
 from sensorbot.spectra.model import SpectralSet
@@ -200,6 +202,17 @@ def score(result: CrossValidation, metric: str) -> float:
 
 
 @dataclass
+class NestedOutcome:
+    """What a nested search found: the outer predictions, the tables to log (artifact name -> table), the
+    ``nested.*``/``non_nested.*`` metrics and ``optimism``, and the best non-nested candidate (grid only)."""
+
+    result: CrossValidation
+    tables: dict[str, pd.DataFrame]
+    metrics: dict[str, float]
+    non_nested_best: str | None
+
+
+@dataclass
 class OuterChoice:
     """What the inner search chose for one outer fold."""
 
@@ -210,45 +223,52 @@ class OuterChoice:
 
 
 @EVALUATOR.register("nested")
+@declared
 class NestedEvaluator(Evaluator):
-    """Nested cross-validation over a declared search space (module docs); ``split`` gives the outer folds."""
+    """Nested cross-validation over a declared search space (module docs); ``split`` gives the outer folds.
 
-    def __init__(
-        self,
-        outer: dict[str, Any],
-        inner: dict[str, Any],
-        space: dict[str, Any],
-        search: Literal["grid", "optuna"] = "grid",
-        metric: Literal["balanced_accuracy", "accuracy"] = "balanced_accuracy",
-        n_trials: int = 20,
-        seed: int = 0,
-        report_non_nested: bool = True,
-        missing_class: MissingClass = "error",
-    ) -> None:
-        self.outer = outer
-        self.inner = inner
-        self.space = space
-        self.search = search
-        self.metric = metric
-        self.n_trials = n_trials
-        self.seed = seed
-        self.report_non_nested = report_non_nested
-        self.missing_class = missing_class
-        if not space:
+    ``outer_``, ``inner_`` (with ``missing_class: allow``) and ``grid_`` are built from the parameters
+    when used; construction builds them once to report a bad config at once.
+    """
+
+    outer: Annotated[dict[str, Any], Doc("evaluator config of the outer folds")]
+    inner: Annotated[dict[str, Any], Doc("evaluator config of the inner folds")]
+    space: Annotated[dict[str, Any], Doc("dotted config key -> list of values or range")]
+    search: Literal["grid", "optuna"] = "grid"
+    metric: Literal["balanced_accuracy", "accuracy"] = "balanced_accuracy"
+    n_trials: Annotated[int, Ge(1), Doc("optuna trials per outer fold")] = 20
+    seed: Annotated[int, Doc("seed of the optuna sampler")] = 0
+    report_non_nested: Annotated[bool, Doc("also score every grid candidate on the outer folds")] = True
+    missing_class: Annotated[MissingClass, Doc("not used: the outer evaluator's missing_class applies")] = "error"
+
+    def check_relations(self) -> None:
+        if not self.space:
             raise ValueError("space is empty: declare at least one config key to tune")
-        bad = [k for k in space if k.split(".")[0] not in SEARCHED]
+        bad = [k for k in self.space if k.split(".")[0] not in SEARCHED]
         if bad:
             raise ValueError(f"space key {bad[0]!r} must start with one of {', '.join(SEARCHED)}")
-        if n_trials < 1:
-            raise ValueError(f"n_trials must be >= 1, got {n_trials}")
-        self.outer_ = build(EVALUATOR, outer, where="evaluator.outer")
-        self.inner_ = build(EVALUATOR, inner, where="evaluator.inner")
-        self.inner_.missing_class = "allow"
-        self.grid_ = {k: expand_values(k, v) for k, v in space.items()} if search == "grid" else {}
-        self.missing_class = self.outer_.missing_class
+        self.outer_, self.inner_, self.grid_  # noqa: B018 - built for their config errors
+
+    @property
+    def outer_(self) -> Evaluator:
+        return build(EVALUATOR, self.outer, where="evaluator.outer")
+
+    @property
+    def inner_(self) -> Evaluator:
+        inner = build(EVALUATOR, self.inner, where="evaluator.inner")
+        inner.missing_class = "allow"
+        return inner
+
+    @property
+    def grid_(self) -> dict[str, list[Any]]:
+        return {k: expand_values(k, v) for k, v in self.space.items()} if self.search == "grid" else {}
 
     def split(self, data: SpectralSet) -> list[Fold]:
         return self.outer_.split(data)
+
+    def folds(self, data: SpectralSet) -> list[Fold]:
+        """The outer evaluator's checked folds (its ``missing_class`` applies)."""
+        return self.outer_.folds(data)
 
     def candidates(self, base: Mapping[str, Any]) -> list[Candidate]:
         """Every grid point (``search: grid``), in the order of the space's keys and values."""
@@ -295,12 +315,11 @@ class NestedEvaluator(Evaluator):
         study.optimize(objective, n_trials=self.n_trials)
         return trials
 
-    def run(self, ctx: Any, data: SpectralSet, title: str, fast: bool = True) -> dict[str, float]:
-        """Tune in every outer fold, predict its test spectra with the choice, log everything."""
-        from sensorbot.spectra.classification import log_evaluation
+    def evaluate(self, data: SpectralSet, base: Mapping[str, Any], fast: bool = True) -> NestedOutcome:
+        """Tune in every outer fold, predict its test spectra with the choice; ``base`` holds the run's
+        ``preprocess``, ``feature`` and ``classifier`` nodes (None where absent) that the space overrides."""
         from sensorbot.spectra.evaluation.results import metric_key
 
-        base = {k: (ctx.node(k) if OmegaConf.select(ctx.cfg, k) is not None else None) for k in SEARCHED}
         outer = self.outer_.folds(data)
         cache: dict[str, Any] = {}
         prepared: dict[str, Prepared] = {}
@@ -312,7 +331,7 @@ class NestedEvaluator(Evaluator):
 
         choices = [self.tune(data, fold, base, prepare) for fold in outer]
         result = self.predict_outer(data, outer, choices, prepare)
-        metrics = log_evaluation(ctx, result, data, {}, f"nested {title}")
+        metrics: dict[str, float] = {}
         chosen = pd.DataFrame(
             [
                 {
@@ -324,13 +343,11 @@ class NestedEvaluator(Evaluator):
                 for c in choices
             ]
         )
-        ctx.log_text(chosen.to_csv(sep="\t", index=False), "nested/chosen_per_fold.tsv")
         inner_rows = [
             {"fold": c.fold.name, "candidate": cand.label, f"inner_{self.metric}": s}
             for c in choices
             for cand, s in c.trials
         ]
-        ctx.log_text(pd.DataFrame(inner_rows).to_csv(sep="\t", index=False), "nested/inner_scores.tsv")
         spread = []
         for key in self.space:
             values = chosen[key].tolist()
@@ -348,9 +365,14 @@ class NestedEvaluator(Evaluator):
             spread.append(row)
             metrics[f"nested.chosen.{metric_key(key)}.n_distinct"] = float(len(counts))
             metrics[f"nested.chosen.{metric_key(key)}.most_chosen_share"] = mode_count / len(values)
-        ctx.log_text(pd.DataFrame(spread).to_csv(sep="\t", index=False), "nested/chosen_spread.tsv")
+        tables = {
+            "nested/chosen_per_fold.tsv": chosen,
+            "nested/inner_scores.tsv": pd.DataFrame(inner_rows),
+            "nested/chosen_spread.tsv": pd.DataFrame(spread),
+        }
         metrics["nested.n_candidates_per_fold"] = float(np.mean([len(c.trials) for c in choices]))
         metrics[f"nested.mean_inner_{self.metric}"] = float(np.mean([c.inner_score for c in choices]))
+        best_label = None
         if self.search == "grid" and self.report_non_nested:
             rows = []
             for candidate in self.candidates(base):
@@ -363,14 +385,14 @@ class NestedEvaluator(Evaluator):
                     }
                 )
             table = pd.DataFrame(rows).sort_values(self.metric, ascending=False, kind="stable")
-            ctx.log_text(table.to_csv(sep="\t", index=False), "nested/non_nested_scores.tsv")
+            tables["nested/non_nested_scores.tsv"] = table
             best = table.iloc[0]
+            best_label = str(best["candidate"])
             metrics[f"non_nested.best_{self.metric}"] = float(best[self.metric])
             metrics["non_nested.best_accuracy"] = float(table["accuracy"].max())
             metrics["non_nested.best_balanced_accuracy"] = float(table["balanced_accuracy"].max())
-            metrics["optimism"] = float(best[self.metric]) - metrics[self.metric]
-            ctx.log_text(str(best["candidate"]) + "\n", "nested/non_nested_best.txt")
-        return metrics
+            metrics["optimism"] = float(best[self.metric]) - score(result, self.metric)
+        return NestedOutcome(result, tables, metrics, best_label)
 
     def predict_outer(
         self, data: SpectralSet, outer: list[Fold], choices: list[OuterChoice], prepare: Any

@@ -7,14 +7,13 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_array, check_is_fitted
 
 from sensorbot.registry import FEATURE
+from sensorbot.registry.declare import declared
 
 
 @FEATURE.register("intensities")
+@declared
 class IntensityFeatures(TransformerMixin, BaseEstimator):
     """Identity feature map: one feature per spectral point (checks the point count at transform)."""
-
-    def __init__(self) -> None:
-        pass
 
     def fit(self, X: np.ndarray, y: np.ndarray | None = None) -> IntensityFeatures:
         self.n_features_in_ = check_array(X, dtype=np.float64).shape[1]

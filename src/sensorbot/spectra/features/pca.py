@@ -6,12 +6,18 @@ in the spectra being analysed"; ``n_components`` fixes the number instead.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.decomposition import PCA
 from sklearn.utils.validation import check_array, check_is_fitted
 
 from sensorbot.registry import FEATURE
+from sensorbot.registry.declare import Doc, Ge, Gt, Le, declared
+
+Variance = Annotated[float, Gt(0), Le(1), Doc("fraction of the variance the kept components explain")]
+NComponents = Annotated[int | None, Ge(1), Doc("fixed number of components; overrides variance")]
 
 
 def n_components_for_variance(explained_variance_ratio: np.ndarray, variance: float) -> int:
@@ -47,6 +53,7 @@ def check_component_request(n_components: int | None, n_samples: int, n_features
 
 
 @FEATURE.register("pca")
+@declared
 class PCAFeatures(TransformerMixin, BaseEstimator):
     """PCA scores of mean-centred spectra.
 
@@ -58,13 +65,8 @@ class PCAFeatures(TransformerMixin, BaseEstimator):
     each component is oriented so that its largest-magnitude training score is positive.
     """
 
-    def __init__(self, variance: float = 0.95, n_components: int | None = None) -> None:
-        if not 0.0 < variance <= 1.0:
-            raise ValueError(f"pca: variance must be a fraction in (0, 1], got {variance}")
-        if n_components is not None and n_components < 1:
-            raise ValueError(f"pca: n_components must be ≥ 1, got {n_components}")
-        self.variance = variance
-        self.n_components = n_components
+    variance: Variance = 0.95
+    n_components: NComponents = None
 
     def fit(self, X: np.ndarray, y: np.ndarray | None = None) -> PCAFeatures:
         X = check_array(X, dtype=np.float64)

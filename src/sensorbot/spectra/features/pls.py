@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.cross_decomposition import PLSRegression
@@ -9,21 +11,20 @@ from sklearn.utils.multiclass import unique_labels
 from sklearn.utils.validation import check_array, check_is_fitted, check_X_y
 
 from sensorbot.registry import FEATURE
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.classifiers.plsda import one_hot
 
 
 @FEATURE.register("pls")
+@declared
 class PLSFeatures(TransformerMixin, BaseEstimator):
     """X scores of a PLS regression of one-hot labels on the spectra (``n_components`` latent variables).
 
     Needs the labels at fit time (``fit(X, y)``), so inside an evaluation it is refit on every fold.
     """
 
-    def __init__(self, n_components: int = 5, scale: bool = False) -> None:
-        if n_components < 1:
-            raise ValueError(f"pls: n_components must be ≥ 1, got {n_components}")
-        self.n_components = n_components
-        self.scale = scale
+    n_components: Annotated[int, Ge(1), Doc("PLS latent variables")] = 5
+    scale: Annotated[bool, Doc("standardise every point before the regression")] = False
 
     def fit(self, X: np.ndarray, y: np.ndarray | None = None) -> PLSFeatures:
         if y is None:

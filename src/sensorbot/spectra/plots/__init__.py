@@ -3,6 +3,6 @@
 Every plot is a registered ``plot`` component with typed parameters (usable from ``conf/plot/*.yaml``):
 ``render(inputs) -> matplotlib Figure`` draws from :class:`~sensorbot.spectra.plots.base.PlotInputs`.
 Figures are made with ``matplotlib.figure.Figure`` (Agg canvas, no pyplot state), so rendering is safe in
-tests and servers. :func:`~sensorbot.spectra.plots.base.save_figure` logs a figure as PNG (MLflow) and SVG;
-:func:`~sensorbot.spectra.plots.evaluation.log_evaluation_plots` logs the standard plots of an evaluation.
+tests and servers. Experiments log figures as PNG (MLflow) and SVG with
+:func:`sensorbot.experiments.reporting.save_figure`.
 """

@@ -8,7 +8,6 @@
   something the run cannot provide raises :class:`PlotSkipped` with the reason, which the experiment
   records instead of failing.
 - :class:`Plot`: the base class of registered ``plot`` components: ``render(inputs) -> Figure``.
-- :func:`save_figure`: PNG into the run directory and MLflow (``ctx.log_figure``), SVG beside it.
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ import logging
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -185,14 +183,3 @@ def new_figure(rows: int = 1, cols: int = 1, width: float = 9.0, height: float =
 def finite_rows(data: SpectralSet) -> np.ndarray:
     """Mask of spectra without NaN/inf (failed preprocessing rows are NaN; they are left out of statistics)."""
     return np.isfinite(data.intensities).all(axis=1)
-
-
-def save_figure(ctx: Any, figure: Figure, stem: str) -> list[Path]:
-    """Log ``figure`` as ``figures/<stem>.png`` (run directory and MLflow) and ``figures/<stem>.svg``."""
-    png = ctx.log_figure(figure, f"{stem}.png")
-    # The PNG draw already laid the figure out; keeping those positions makes the SVG the same picture, faster.
-    figure.set_layout_engine("none")
-    svg = ctx.artifact_path(f"figures/{stem}.svg")
-    figure.savefig(svg, bbox_inches="tight")
-    ctx.log_artifact(svg, "figures")
-    return [png, svg]

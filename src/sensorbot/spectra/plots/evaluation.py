@@ -1,16 +1,15 @@
 """Evaluation plots (seed §3.5.4, Fig. 3.5): pie charts of the predicted groups per true group, confusion matrix.
 
-:func:`log_evaluation_plots` is the one call an evaluation experiment makes to log its standard plots::
+:func:`evaluation_figures` draws the standard plots of an evaluation; an experiment logs them with
+:func:`sensorbot.experiments.reporting.log_evaluation_plots`::
 
-    from sensorbot.spectra.plots.evaluation import log_evaluation_plots
-    log_evaluation_plots(ctx, truth, predicted)          # e.g. cv.labels[cv.tested], cv.predicted[cv.tested]
+    figures = evaluation_figures(truth, predicted)   # e.g. cv.labels[cv.tested], cv.predicted[cv.tested]
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -19,7 +18,8 @@ from matplotlib.patches import Patch
 from sklearn.metrics import ConfusionMatrixDisplay, confusion_matrix
 
 from sensorbot.registry import PLOT
-from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped, new_figure, save_figure
+from sensorbot.registry.declare import declared
+from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped, new_figure
 
 
 def _classes(truth: np.ndarray, predicted: np.ndarray, classes: Sequence[str] | None) -> list[str]:
@@ -97,41 +97,35 @@ def draw_pie_charts(
     return figure
 
 
-def log_evaluation_plots(
-    ctx: Any,
+def evaluation_figures(
     truth: Any,
     predicted: Any,
     classes: Sequence[str] | None = None,
     colors: GroupColors | None = None,
     prefix: str = "evaluation",
-) -> list[Path]:
-    """Log the standard plots of an evaluation: ``<prefix>_confusion_matrix`` and ``<prefix>_pie_charts``.
+) -> dict[str, Figure]:
+    """The standard plots of an evaluation by file stem: ``<prefix>_confusion_matrix`` and ``<prefix>_pie_charts``.
 
     ``truth``/``predicted``: one label per tested spectrum; ``classes``: label order (None = sorted union);
-    ``colors``: the run's group colours (None = a fresh mapping of the labels). Each figure is written as
-    PNG and SVG under ``figures/`` in the run directory and logged to MLflow; returns the paths written.
-    With no tested spectra nothing is logged and an empty list is returned.
+    ``colors``: the run's group colours (None = a fresh mapping of the labels). With no tested spectra
+    there is nothing to draw and the mapping is empty.
     """
     try:
-        figures = {
+        return {
             f"{prefix}_confusion_matrix": draw_confusion_matrix(truth, predicted, classes),
             f"{prefix}_pie_charts": draw_pie_charts(truth, predicted, colors, classes),
         }
     except PlotSkipped:
-        return []
-    paths: list[Path] = []
-    for stem, figure in figures.items():
-        paths += save_figure(ctx, figure, stem)
-    return paths
+        return {}
 
 
 @PLOT.register("confusion_matrix")
+@declared
 class ConfusionMatrixPlot(Plot):
     """Confusion matrix of the run's evaluation; ``normalize``: ``none`` (counts) or ``true`` (row fractions)."""
 
-    def __init__(self, normalize: Literal["none", "true"] = "none", title: str | None = None) -> None:
-        self.normalize = normalize
-        self.title = title
+    normalize: Literal["none", "true"] = "none"
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         truth, predicted = inputs.need("evaluation", self.plot_name)
@@ -139,11 +133,11 @@ class ConfusionMatrixPlot(Plot):
 
 
 @PLOT.register("pie_charts")
+@declared
 class PieChartsPlot(Plot):
     """Pie charts of the run's evaluation, one per true group (seed Fig. 3.5)."""
 
-    def __init__(self, title: str | None = None) -> None:
-        self.title = title
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         truth, predicted = inputs.need("evaluation", self.plot_name)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from sensorbot.registry import PLOT
+from sensorbot.registry.declare import Doc, Unit, declared
 from sensorbot.spectra.discriminate import significant_peaks
 from sensorbot.spectra.plots.base import (
     INTENSITY_LABEL,
@@ -20,6 +21,9 @@ from sensorbot.spectra.plots.base import (
     new_figure,
     place_labels,
 )
+
+XLim = Annotated[list[float] | None, Unit("cm⁻¹"), Doc("[low, high] of the axis shown; null = from the filter edge")]
+MaxLabels = Annotated[int, Doc("at most this many peaks are labelled")]
 
 
 def _short(components: str, limit: int = 2) -> str:
@@ -58,6 +62,7 @@ def _one_label_per_peak(table: Any, result: Any, merge_cm: float = 4.0) -> list[
 
 
 @PLOT.register("fitted_peaks")
+@declared
 class FittedPeaksPlot(Plot):
     """A spectrum with its fitted Gaussian–Lorentzian peaks (black), initial centres (red asterisks) and
     region ends (green circles), as the seed's Fig. 3.6.
@@ -65,10 +70,9 @@ class FittedPeaksPlot(Plot):
     ``group``: which characterized spectrum (a group mean; None = the first); ``xlim``: ``[low, high]`` cm⁻¹.
     """
 
-    def __init__(self, group: str | None = None, xlim: list[float] | None = None, title: str | None = None) -> None:
-        self.group = group
-        self.xlim = xlim
-        self.title = title
+    group: Annotated[str | None, Doc("the characterized spectrum drawn; null = the first")] = None
+    xlim: XLim = None
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         result = inputs.need("peaks", self.plot_name)
@@ -113,6 +117,7 @@ class FittedPeaksPlot(Plot):
 
 
 @PLOT.register("discriminating_regions")
+@declared
 class DiscriminatingRegionsPlot(Plot):
     """Both group means with the discriminating regions shaded (yellow) and the significant peaks marked and
     named from the band table (asterisks), as the seed's Fig. 3.7; below, the PLS coefficients and threshold.
@@ -120,10 +125,9 @@ class DiscriminatingRegionsPlot(Plot):
     ``max_labels``: at most this many peaks are named (the strongest |coefficient| first); ``xlim``: cm⁻¹.
     """
 
-    def __init__(self, max_labels: int = 12, xlim: list[float] | None = None, title: str | None = None) -> None:
-        self.max_labels = max_labels
-        self.xlim = xlim
-        self.title = title
+    max_labels: MaxLabels = 12
+    xlim: XLim = None
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         result = inputs.need("regions", self.plot_name)
@@ -174,6 +178,7 @@ class DiscriminatingRegionsPlot(Plot):
 
 
 @PLOT.register("peak_lookup")
+@declared
 class PeakLookupPlot(Plot):
     """A spectrum with positions annotated by the band table (seed §3.5.5 "peak lookup").
 
@@ -181,19 +186,11 @@ class PeakLookupPlot(Plot):
     fitted peak centres of that group, strongest first); ``max_labels``: at most this many annotations.
     """
 
-    def __init__(
-        self,
-        group: str | None = None,
-        positions: list[float] | None = None,
-        max_labels: int = 12,
-        xlim: list[float] | None = None,
-        title: str | None = None,
-    ) -> None:
-        self.group = group
-        self.positions = positions
-        self.max_labels = max_labels
-        self.xlim = xlim
-        self.title = title
+    group: Annotated[str | None, Doc("the group mean drawn; null = the first group")] = None
+    positions: Annotated[list[float] | None, Unit("cm⁻¹"), Doc("looked up; null = the fitted peak centres")] = None
+    max_labels: MaxLabels = 12
+    xlim: XLim = None
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         lookup = inputs.need("bands", self.plot_name)

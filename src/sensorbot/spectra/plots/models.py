@@ -7,14 +7,15 @@ The models are fitted on the run's (preprocessed) spectra with the project's own
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from matplotlib.figure import Figure
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
 from sensorbot.registry import PLOT
-from sensorbot.spectra.features.pca import PCAFeatures
+from sensorbot.registry.declare import Doc, Ge, declared
+from sensorbot.spectra.features.pca import NComponents, PCAFeatures, Variance
 from sensorbot.spectra.plots.base import (
     WAVENUMBER_LABEL,
     Plot,
@@ -57,15 +58,13 @@ def classification_functions(lda: LinearDiscriminantAnalysis) -> np.ndarray:
 
 
 @PLOT.register("pca_loadings")
+@declared
 class PCALoadingsPlot(Plot):
     """The loadings (coefficients) of the first ``n_components`` principal components over wavenumber."""
 
-    def __init__(self, n_components: int = 3, groups: list[str] | None = None, title: str | None = None) -> None:
-        if n_components < 1:
-            raise ValueError(f"pca_loadings: n_components must be ≥ 1, got {n_components}")
-        self.n_components = n_components
-        self.groups = groups
-        self.title = title
+    n_components: Annotated[int, Ge(1), Doc("leading components drawn")] = 3
+    groups: list[str] | None = None
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         groups = inputs.groups(self.groups, self.plot_name)
@@ -85,6 +84,7 @@ class PCALoadingsPlot(Plot):
 
 
 @PLOT.register("lda_coefficients")
+@declared
 class LDACoefficientsPlot(Plot):
     """LDA classification-function coefficients per group, mapped back onto the wavenumber axis.
 
@@ -92,17 +92,10 @@ class LDACoefficientsPlot(Plot):
     coefficients on the scores times the PCA loadings give its coefficients per wavenumber.
     """
 
-    def __init__(
-        self,
-        variance: float = 0.95,
-        n_components: int | None = None,
-        groups: list[str] | None = None,
-        title: str | None = None,
-    ) -> None:
-        self.variance = variance
-        self.n_components = n_components
-        self.groups = groups
-        self.title = title
+    variance: Variance = 0.95
+    n_components: NComponents = None
+    groups: list[str] | None = None
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         groups = inputs.groups(self.groups, self.plot_name)
@@ -122,6 +115,7 @@ class LDACoefficientsPlot(Plot):
 
 
 @PLOT.register("score_scatter")
+@declared
 class ScoreScatterPlot(Plot):
     """PC scores or LDA discriminant-function scores, one chosen component per axis (seed Fig. 3.9).
 
@@ -129,25 +123,13 @@ class ScoreScatterPlot(Plot):
     function (two groups) the scores are drawn along x with the groups spread on y.
     """
 
-    def __init__(
-        self,
-        space: Literal["pca", "lda"] = "pca",
-        x: int = 1,
-        y: int = 2,
-        variance: float = 0.95,
-        n_components: int | None = None,
-        groups: list[str] | None = None,
-        title: str | None = None,
-    ) -> None:
-        if x < 1 or y < 1:
-            raise ValueError(f"score_scatter: x and y are 1-based component numbers, got x={x}, y={y}")
-        self.space = space
-        self.x = x
-        self.y = y
-        self.variance = variance
-        self.n_components = n_components
-        self.groups = groups
-        self.title = title
+    space: Literal["pca", "lda"] = "pca"
+    x: Annotated[int, Ge(1), Doc("1-based component number on the x axis")] = 1
+    y: Annotated[int, Ge(1), Doc("1-based component number on the y axis")] = 2
+    variance: Variance = 0.95
+    n_components: NComponents = None
+    groups: list[str] | None = None
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         groups = inputs.groups(self.groups, self.plot_name)

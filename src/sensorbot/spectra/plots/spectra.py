@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from sensorbot.registry import PLOT
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 from sensorbot.spectra.plots.base import (
     INTENSITY_LABEL,
     VALID_START_CM,
@@ -23,6 +24,8 @@ from sensorbot.spectra.plots.base import (
 )
 
 Interval = Literal["sd", "sd196", "sem", "none"]
+StartCm = Annotated[float | None, Unit("cm⁻¹"), Doc("the axis shown starts here; null = the whole axis")]
+Stack = Annotated[bool, Doc("offset the groups vertically")]
 INTERVAL_FACTOR = {"sd": 1.0, "sd196": 1.96, "sem": 1.0, "none": 0.0}
 INTERVAL_LABEL = {"sd": "± 1 SD", "sd196": "± 1.96 SD", "sem": "± SEM", "none": ""}
 
@@ -39,6 +42,7 @@ def mean_and_interval(X: np.ndarray, interval: Interval) -> tuple[np.ndarray, np
 
 
 @PLOT.register("spectra")
+@declared
 class SpectraPlot(Plot):
     """A few individual spectra per group, raw and processed, offset per group, with the preprocessing
     background over the raw ones.
@@ -50,25 +54,13 @@ class SpectraPlot(Plot):
     (cm⁻¹; null = the whole axis; default above the laser-line filter's edge).
     """
 
-    def __init__(
-        self,
-        groups: list[str] | None = None,
-        max_per_group: int = 3,
-        show: Literal["processed", "raw", "both"] = "both",
-        background: bool = True,
-        stack: bool = True,
-        start_cm: float | None = VALID_START_CM,
-        title: str | None = None,
-    ) -> None:
-        if max_per_group < 1:
-            raise ValueError(f"spectra: max_per_group must be ≥ 1, got {max_per_group}")
-        self.groups = groups
-        self.max_per_group = max_per_group
-        self.show = show
-        self.background = background
-        self.stack = stack
-        self.start_cm = start_cm
-        self.title = title
+    groups: list[str] | None = None
+    max_per_group: Annotated[int, Ge(1), Doc("spectra drawn per group, the first ones")] = 3
+    show: Literal["processed", "raw", "both"] = "both"
+    background: Annotated[bool, Doc("overlay the subtracted background on the raw panel")] = True
+    stack: Stack = True
+    start_cm: StartCm = VALID_START_CM
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         data = inputs.spectra
@@ -117,6 +109,7 @@ class SpectraPlot(Plot):
 
 
 @PLOT.register("group_means")
+@declared
 class GroupMeansPlot(Plot):
     """Group mean spectra with ± SD, ± 1.96 SD (the seed's Fig. 3.8) or ± SEM bands.
 
@@ -125,19 +118,11 @@ class GroupMeansPlot(Plot):
     starts here (cm⁻¹; null = the whole axis).
     """
 
-    def __init__(
-        self,
-        interval: Interval = "sd196",
-        groups: list[str] | None = None,
-        stack: bool = True,
-        start_cm: float | None = VALID_START_CM,
-        title: str | None = None,
-    ) -> None:
-        self.interval = interval
-        self.groups = groups
-        self.stack = stack
-        self.start_cm = start_cm
-        self.title = title
+    interval: Interval = "sd196"
+    groups: list[str] | None = None
+    stack: Stack = True
+    start_cm: StartCm = VALID_START_CM
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         data = inputs.spectra
@@ -165,6 +150,7 @@ class GroupMeansPlot(Plot):
 
 
 @PLOT.register("mean_difference")
+@declared
 class MeanDifferencePlot(Plot):
     """Differences between group means (seed §3.5.5): every group minus ``reference``.
 
@@ -174,21 +160,12 @@ class MeanDifferencePlot(Plot):
     axis shown starts here (cm⁻¹; null = the whole axis).
     """
 
-    def __init__(
-        self,
-        reference: str | None = None,
-        groups: list[str] | None = None,
-        interval: bool = True,
-        stack: bool = True,
-        start_cm: float | None = VALID_START_CM,
-        title: str | None = None,
-    ) -> None:
-        self.reference = reference
-        self.groups = groups
-        self.interval = interval
-        self.stack = stack
-        self.start_cm = start_cm
-        self.title = title
+    reference: Annotated[str | None, Doc("the group subtracted; null = the first in sorted order")] = None
+    groups: list[str] | None = None
+    interval: Annotated[bool, Doc("shade 1.96 standard errors of the difference")] = True
+    stack: Stack = True
+    start_cm: StartCm = VALID_START_CM
+    title: str | None = None
 
     def render(self, inputs: PlotInputs) -> Figure:
         data = inputs.spectra

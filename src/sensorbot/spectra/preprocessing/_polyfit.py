@@ -92,11 +92,6 @@ def run_chunked(func: Callable[[slice], None], n_rows: int, n_jobs: int, chunk: 
             future.result()
 
 
-def count_rows(mask: np.ndarray) -> np.ndarray:
-    """Number of True per row (an 8-bit view summed in 32 bits: faster than count_nonzero(axis=1))."""
-    return np.add.reduce(mask.view(np.uint8), axis=1, dtype=np.int32)
-
-
 def retire_rows(
     done: np.ndarray,
     active: np.ndarray,

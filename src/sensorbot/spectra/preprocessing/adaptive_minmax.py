@@ -41,13 +41,14 @@ as a table, which the ``preprocess_only`` experiment logs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.preprocessing._polyfit import CHUNK, basis, resolve_jobs, run_chunked
 from sensorbot.spectra.preprocessing.base import BackgroundStep, flat_rows
 
@@ -236,6 +237,7 @@ class MinmaxDiagnostics:
 
 
 @PREPROCESS.register("adaptive_minmax")
+@declared
 class AdaptiveMinmax(MinmaxDiagnostics, BackgroundStep):
     """Adaptive minmax background subtraction (Cao et al. 2007), plain or weighted; see module docs.
 
@@ -246,38 +248,24 @@ class AdaptiveMinmax(MinmaxDiagnostics, BackgroundStep):
 
     per_spectrum = ("background_", "fs_ratio_", "order_", "fit_iterations_", "fit_stop_")
 
-    def __init__(
-        self,
-        variant: Literal["plain", "weighted"] = "plain",
-        fs_fit_order: int = 4,
-        fs_thresholds: list[float] = list(FS_THRESHOLDS),  # noqa: B006 - never mutated; shown by sensorbot-list
-        orders: list[int] = list(FS_ORDERS),  # noqa: B006
-        max_iter: int = 200,
-        stable_iterations: int = 10,
-        clip_negative: bool = True,
-        scale_to_unit: bool = False,
-        n_jobs: int = -1,
-    ) -> None:
-        self.variant = variant
-        self.fs_fit_order = fs_fit_order
-        self.fs_thresholds = fs_thresholds
-        self.orders = orders
-        self.max_iter = max_iter
-        self.stable_iterations = stable_iterations
-        self.clip_negative = clip_negative
-        self.scale_to_unit = scale_to_unit
-        self.n_jobs = n_jobs
-        if len(orders) != len(fs_thresholds) + 1:
+    variant: Literal["plain", "weighted"] = "plain"
+    fs_fit_order: Annotated[int, Ge(0), Doc("order of the polynomial fitted to estimate the FS ratio")] = 4
+    fs_thresholds: list[float] = field(default_factory=lambda: list(FS_THRESHOLDS))
+    orders: list[Annotated[int, Ge(0)]] = field(default_factory=lambda: list(FS_ORDERS))
+    max_iter: Annotated[int, Ge(1)] = 200
+    stable_iterations: Annotated[int, Ge(1)] = 10
+    clip_negative: bool = True
+    scale_to_unit: bool = False
+    n_jobs: int = -1
+
+    def check_relations(self) -> None:
+        if len(self.orders) != len(self.fs_thresholds) + 1:
             raise ValueError(
                 f"orders needs one entry more than fs_thresholds (one order per FS interval), got "
-                f"{len(orders)} orders for {len(fs_thresholds)} thresholds"
+                f"{len(self.orders)} orders for {len(self.fs_thresholds)} thresholds"
             )
-        if list(fs_thresholds) != sorted(fs_thresholds):
-            raise ValueError(f"fs_thresholds must be ascending, got {fs_thresholds}")
-        if min(orders) < 0 or fs_fit_order < 0:
-            raise ValueError("polynomial orders must be >= 0")
-        if max_iter < 1 or stable_iterations < 1:
-            raise ValueError("max_iter and stable_iterations must be >= 1")
+        if list(self.fs_thresholds) != sorted(self.fs_thresholds):
+            raise ValueError(f"fs_thresholds must be ascending, got {self.fs_thresholds}")
 
     def min_points(self) -> int:
         return max(max(self.orders) + 1, self.fs_fit_order) + 2

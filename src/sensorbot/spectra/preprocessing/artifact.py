@@ -19,10 +19,12 @@ linear interpolation onto the spectra's axis (it must cover that axis: no extrap
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
 from sensorbot.registry import INPUT_PATH, PREPROCESS
+from sensorbot.registry.declare import Ge, declared
 from sensorbot.spectra.preprocessing._polyfit import basis
 from sensorbot.spectra.preprocessing.base import PreprocessStep, check_axis
 
@@ -61,6 +63,7 @@ def reference_on_axis(w: np.ndarray, a: np.ndarray, wavenumbers: np.ndarray, res
 
 
 @PREPROCESS.register("artifact_removal")
+@declared
 class ArtifactRemoval(PreprocessStep):
     """Subtract the best non-negative multiple of a measured artifact spectrum (see module docs).
 
@@ -69,30 +72,22 @@ class ArtifactRemoval(PreprocessStep):
 
     per_spectrum = ("scale_",)
 
-    def __init__(
-        self,
-        path: INPUT_PATH | None = None,
-        artifact_wavenumbers: list[float] | None = None,
-        artifact_intensities: list[float] | None = None,
-        poly_order: int | None = 2,
-        resample: bool = False,
-    ) -> None:
-        self.path = path
-        self.artifact_wavenumbers = artifact_wavenumbers
-        self.artifact_intensities = artifact_intensities
-        self.poly_order = poly_order
-        self.resample = resample
-        if (path is None) == (artifact_wavenumbers is None):
+    path: INPUT_PATH | None = None
+    artifact_wavenumbers: list[float] | None = None
+    artifact_intensities: list[float] | None = None
+    poly_order: Annotated[int, Ge(0)] | None = 2
+    resample: bool = False
+
+    def check_relations(self) -> None:
+        if (self.path is None) == (self.artifact_wavenumbers is None):
             raise ValueError(
                 "give the artifact either as 'path' (a two-column file) or as 'artifact_wavenumbers' + "
                 "'artifact_intensities'"
             )
-        if artifact_wavenumbers is not None and (
-            artifact_intensities is None or len(artifact_intensities) != len(artifact_wavenumbers)
+        if self.artifact_wavenumbers is not None and (
+            self.artifact_intensities is None or len(self.artifact_intensities) != len(self.artifact_wavenumbers)
         ):
             raise ValueError("'artifact_wavenumbers' and 'artifact_intensities' must have the same length")
-        if poly_order is not None and poly_order < 0:
-            raise ValueError(f"poly_order must be >= 0 or null (no polynomial), got {poly_order}")
 
     def min_points(self) -> int:
         return (self.poly_order or 0) + 3

@@ -7,24 +7,20 @@ refused, or with ``coverage: crop`` the range shrinks to what the spectra cover)
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Gt, Unit, declared
 from sensorbot.spectra.binning import resample
-from sensorbot.spectra.preprocessing.base import PreprocessStep
+from sensorbot.spectra.preprocessing.base import PreprocessStep, WavenumberRange
 
 
 @PREPROCESS.register("crop")
-class Crop(PreprocessStep):
+@declared
+class Crop(WavenumberRange, PreprocessStep):
     """Keep the points with ``start ≤ wavenumber ≤ stop`` (cm⁻¹)."""
-
-    def __init__(self, start: float, stop: float) -> None:
-        self.start = start
-        self.stop = stop
-        if not stop > start:
-            raise ValueError(f"stop ({stop} cm^-1) must be greater than start ({start} cm^-1)")
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
@@ -39,24 +35,13 @@ class Crop(PreprocessStep):
 
 
 @PREPROCESS.register("bin")
-class Bin(PreprocessStep):
+@declared
+class Bin(WavenumberRange, PreprocessStep):
     """Resample onto ``start..stop`` cm⁻¹ with spacing ``step`` cm⁻¹ (``mode``: bin averaging or interpolation)."""
 
-    def __init__(
-        self,
-        start: float,
-        stop: float,
-        step: float,
-        mode: Literal["bin", "interpolate"] = "bin",
-        coverage: Literal["refuse", "crop"] = "refuse",
-    ) -> None:
-        self.start = start
-        self.stop = stop
-        self.step = step
-        self.mode = mode
-        self.coverage = coverage
-        if step <= 0 or not stop > start:
-            raise ValueError(f"need start < stop and step > 0 (cm^-1), got {start}, {stop}, {step}")
+    step: Annotated[float, Gt(0), Unit("cm⁻¹"), Doc("point spacing of the new axis")]
+    mode: Literal["bin", "interpolate"] = "bin"
+    coverage: Literal["refuse", "crop"] = "refuse"
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]

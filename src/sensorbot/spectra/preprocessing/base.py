@@ -22,10 +22,12 @@ logged inside an MLflow model.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
+
+from sensorbot.registry.declare import Doc, Unit, declared
 
 
 def check_axis(wavenumbers: np.ndarray, n_points: int, what: str) -> np.ndarray:
@@ -184,3 +186,15 @@ class BackgroundStep(PreprocessStep):
         if self.clip_negative:
             np.maximum(out, 0.0, out=out)
         return out
+
+
+@declared
+class WavenumberRange:
+    """The ``start``/``stop`` pair of a step that works on a band of the axis, declared once for all of them."""
+
+    start: Annotated[float, Unit("cm⁻¹"), Doc("lower end of the band")]
+    stop: Annotated[float, Unit("cm⁻¹"), Doc("upper end, > start")]
+
+    def check_relations(self) -> None:
+        if not self.stop > self.start:
+            raise ValueError(f"stop ({self.stop} cm^-1) must be greater than start ({self.start} cm^-1)")

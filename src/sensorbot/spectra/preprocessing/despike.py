@@ -14,26 +14,29 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from scipy import ndimage
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 
 _EDGE_MODES = {"zeros": "constant", "nearest": "nearest", "reflect": "reflect"}
 
 
 @PREPROCESS.register("median_filter")
+@declared
 class MedianFilter(PreprocessStep):
     """Running median over ``window`` points (odd, ≥ 1) along the axis of every spectrum."""
 
-    def __init__(self, window: int = 5, edges: Literal["zeros", "nearest", "reflect"] = "zeros") -> None:
-        self.window = window
-        self.edges = edges
-        if window < 1 or window % 2 == 0:
-            raise ValueError(f"window must be an odd number of points >= 1, got {window}")
+    window: Annotated[int, Ge(1), Unit("points"), Doc("odd")] = 5
+    edges: Literal["zeros", "nearest", "reflect"] = "zeros"
+
+    def check_relations(self) -> None:
+        if self.window % 2 == 0:
+            raise ValueError(f"window must be an odd number of points >= 1, got {self.window}")
 
     def min_points(self) -> int:
         return self.window
@@ -62,6 +65,7 @@ def modified_z_scores(X: np.ndarray) -> np.ndarray:
 
 
 @PREPROCESS.register("spike_removal")
+@declared
 class SpikeRemoval(PreprocessStep):
     """Cosmic-ray removal by modified z-score on the first difference (Whitaker & Hayes 2018).
 
@@ -70,13 +74,8 @@ class SpikeRemoval(PreprocessStep):
 
     per_spectrum = ("spike_mask_",)
 
-    def __init__(self, threshold: float = 6.0, window: int = 3) -> None:
-        self.threshold = threshold
-        self.window = window
-        if threshold <= 0:
-            raise ValueError(f"threshold must be > 0 (a modified z-score), got {threshold}")
-        if window < 1:
-            raise ValueError(f"window must be >= 1 point, got {window}")
+    threshold: Annotated[float, Gt(0), Doc("modified z-score above which a point is a spike")] = 6.0
+    window: Annotated[int, Ge(1), Unit("points")] = 3
 
     def min_points(self) -> int:
         return 2 * self.window + 2

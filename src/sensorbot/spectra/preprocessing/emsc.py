@@ -11,26 +11,25 @@ like the reference) fails. Hand-written: no maintained Python library offers EMS
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.polynomial import legendre
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 
 
 @PREPROCESS.register("emsc")
+@declared
 class EMSC(PreprocessStep):
     """EMSC against the training mean/median spectrum with a Legendre baseline of ``poly_order`` (module docs)."""
 
     per_spectrum = ("multiplier_",)
 
-    def __init__(self, poly_order: int = 2, reference: Literal["mean", "median"] = "mean") -> None:
-        self.poly_order = poly_order
-        self.reference = reference
-        if poly_order < 0:
-            raise ValueError(f"poly_order must be >= 0, got {poly_order}")
+    poly_order: Annotated[int, Ge(0), Doc("order of the polynomial baseline terms")] = 2
+    reference: Literal["mean", "median"] = "mean"
 
     def min_points(self) -> int:
         return self.poly_order + 2

@@ -8,9 +8,12 @@ and spectra leave the iteration as soon as their own rule is met.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, Gt, declared
 from sensorbot.spectra.preprocessing._polyfit import basis, retire_rows, run_chunked
 from sensorbot.spectra.preprocessing.base import BackgroundStep
 
@@ -82,6 +85,7 @@ def modpoly_fits(
 
 
 @PREPROCESS.register("modpoly")
+@declared
 class ModPoly(BackgroundStep):
     """Modified polynomial background (Lieber & Mahadevan-Jansen 2003), pybaselines' definition, batched."""
 
@@ -90,27 +94,13 @@ class ModPoly(BackgroundStep):
     improved = False
     num_std = 0.0
 
-    def __init__(
-        self,
-        order: int = 2,
-        tol: float = 1e-3,
-        max_iter: int = 250,
-        use_original: bool = False,
-        mask_initial_peaks: bool = False,
-        clip_negative: bool = True,
-        n_jobs: int = -1,
-    ) -> None:
-        self.order = order
-        self.tol = tol
-        self.max_iter = max_iter
-        self.use_original = use_original
-        self.mask_initial_peaks = mask_initial_peaks
-        self.clip_negative = clip_negative
-        self.n_jobs = n_jobs
-        if order < 0:
-            raise ValueError(f"order must be >= 0, got {order}")
-        if tol <= 0 or max_iter < 1:
-            raise ValueError("tol must be > 0 and max_iter >= 1")
+    order: Annotated[int, Ge(0), Doc("polynomial order")] = 2
+    tol: Annotated[float, Gt(0), Doc("relative change that ends the iteration")] = 1e-3
+    max_iter: Annotated[int, Ge(1)] = 250
+    use_original: bool = False
+    mask_initial_peaks: bool = False
+    clip_negative: bool = True
+    n_jobs: int = -1
 
     def min_points(self) -> int:
         return self.order + 2
@@ -138,23 +128,11 @@ class ModPoly(BackgroundStep):
 
 
 @PREPROCESS.register("imodpoly")
+@declared
 class IModPoly(ModPoly):
     """Improved modpoly (Zhao et al. 2007): clip at baseline + ``num_std``·σ; pybaselines' definition."""
 
     improved = True
 
-    def __init__(
-        self,
-        order: int = 2,
-        tol: float = 1e-3,
-        max_iter: int = 250,
-        use_original: bool = False,
-        mask_initial_peaks: bool = True,
-        num_std: float = 1.0,
-        clip_negative: bool = True,
-        n_jobs: int = -1,
-    ) -> None:
-        super().__init__(order, tol, max_iter, use_original, mask_initial_peaks, clip_negative, n_jobs)
-        self.num_std = num_std
-        if num_std < 0:
-            raise ValueError(f"num_std must be >= 0, got {num_std}")
+    mask_initial_peaks: bool = True
+    num_std: Annotated[float, Ge(0), Doc("standard deviations of the residual a point may rise above the fit")] = 1.0

@@ -24,10 +24,14 @@ more but is what the seed's software did, and its structuring element can be any
 
 from __future__ import annotations
 
+from dataclasses import field
+from typing import Annotated
+
 import numpy as np
 from scipy import ndimage
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 from sensorbot.spectra.preprocessing.adaptive_minmax import FS_THRESHOLDS, adaptive_minmax, fs_order
 from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
 
@@ -56,19 +60,15 @@ def rolling_circle_background(X: np.ndarray, radius_points: float, heights_scale
 
 
 @PREPROCESS.register("rolling_circle")
+@declared
 class RollingCircle(PreprocessStep):
     """Rolling-circle background (circle of ``radius`` cm⁻¹ under the curve); see module docs."""
 
     per_spectrum = ("background_",)
 
-    def __init__(self, radius: float = 100.0, aspect: float | None = None, clip_negative: bool = True) -> None:
-        self.radius = radius
-        self.aspect = aspect
-        self.clip_negative = clip_negative
-        if radius <= 0:
-            raise ValueError(f"radius must be > 0 cm^-1, got {radius}")
-        if aspect is not None and aspect <= 0:
-            raise ValueError(f"aspect must be > 0 (a.u. per cm^-1) or null for automatic, got {aspect}")
+    radius: Annotated[float, Gt(0), Unit("cm⁻¹")] = 100.0
+    aspect: Annotated[float, Gt(0), Unit("a.u. per cm⁻¹"), Doc("null: automatic")] | None = None
+    clip_negative: bool = True
 
     def min_points(self) -> int:
         return 3
@@ -93,30 +93,23 @@ class RollingCircle(PreprocessStep):
 
 
 @PREPROCESS.register("morphological_2d")
+@declared
 class Morphological2D(PreprocessStep):
     """The seed's 2-D morphological background: binary closing of the rasterised plot (module docs)."""
 
     per_spectrum = ("background_", "radius_")
 
-    def __init__(
-        self,
-        radius: int = 40,
-        levels: int = 400,
-        radius_from_fs: bool = False,
-        fs_radii: list[int] = [120, 90, 60, 40, 30, 20],  # noqa: B006 - never mutated
-        clip_negative: bool = True,
-    ) -> None:
-        self.radius = radius
-        self.levels = levels
-        self.radius_from_fs = radius_from_fs
-        self.fs_radii = fs_radii
-        self.clip_negative = clip_negative
-        if radius < 1 or levels < 8:
-            raise ValueError(f"radius must be >= 1 pixel and levels >= 8, got {radius}, {levels}")
-        if len(fs_radii) != len(FS_THRESHOLDS) + 1 or min(fs_radii) < 1:
+    radius: Annotated[int, Ge(1), Unit("pixels")] = 40
+    levels: Annotated[int, Ge(8), Doc("intensity levels of the 2-D image")] = 400
+    radius_from_fs: bool = False
+    fs_radii: list[Annotated[int, Ge(1)]] = field(default_factory=lambda: [120, 90, 60, 40, 30, 20])
+    clip_negative: bool = True
+
+    def check_relations(self) -> None:
+        if len(self.fs_radii) != len(FS_THRESHOLDS) + 1:
             raise ValueError(
                 f"fs_radii needs {len(FS_THRESHOLDS) + 1} radii >= 1 (one per FS interval "
-                f"{FS_THRESHOLDS}), got {fs_radii}"
+                f"{FS_THRESHOLDS}), got {self.fs_radii}"
             )
 
     def min_points(self) -> int:

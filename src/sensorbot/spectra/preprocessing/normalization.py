@@ -21,7 +21,8 @@ from typing import Literal
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
-from sensorbot.spectra.preprocessing.base import PreprocessStep, flat_rows
+from sensorbot.registry.declare import declared
+from sensorbot.spectra.preprocessing.base import PreprocessStep, WavenumberRange, flat_rows
 
 
 def _divide(X: np.ndarray, divisor: np.ndarray, failures: dict[int, str], what: str) -> np.ndarray:
@@ -38,9 +39,6 @@ def _divide(X: np.ndarray, divisor: np.ndarray, failures: dict[int, str], what: 
 class NormalizeMinmax(PreprocessStep):
     """Scale each spectrum to 0..1: subtract its minimum, divide by its (new) maximum."""
 
-    def __init__(self) -> None:
-        pass
-
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -53,9 +51,6 @@ class NormalizeMinmax(PreprocessStep):
 class NormalizeVector(PreprocessStep):
     """Divide each spectrum by its L2 norm."""
 
-    def __init__(self) -> None:
-        pass
-
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -65,9 +60,6 @@ class NormalizeVector(PreprocessStep):
 @PREPROCESS.register("normalize_area")
 class NormalizeArea(PreprocessStep):
     """Divide each spectrum by the area under ``|y|`` over the axis (trapezoid rule, a.u.·cm⁻¹)."""
-
-    def __init__(self) -> None:
-        pass
 
     def min_points(self) -> int:
         return 2
@@ -80,13 +72,11 @@ class NormalizeArea(PreprocessStep):
 
 
 @PREPROCESS.register("snv")
+@declared
 class StandardNormalVariate(PreprocessStep):
     """Standard normal variate: centre each spectrum on its mean and divide by its standard deviation."""
 
-    def __init__(self, ddof: int = 1) -> None:
-        self.ddof = ddof
-        if ddof not in (0, 1):
-            raise ValueError(f"ddof must be 0 or 1, got {ddof}")
+    ddof: Literal[0, 1] = 1
 
     def min_points(self) -> int:
         return 2
@@ -100,15 +90,11 @@ class StandardNormalVariate(PreprocessStep):
 
 
 @PREPROCESS.register("normalize_band")
-class NormalizeBand(PreprocessStep):
+@declared
+class NormalizeBand(WavenumberRange, PreprocessStep):
     """Divide each spectrum by its maximum (``statistic: max``) or area (``area``) in ``[start, stop]`` cm⁻¹."""
 
-    def __init__(self, start: float, stop: float, statistic: Literal["max", "area"] = "max") -> None:
-        self.start = start
-        self.stop = stop
-        self.statistic = statistic
-        if not stop > start:
-            raise ValueError(f"stop ({stop} cm^-1) must be greater than start ({start} cm^-1)")
+    statistic: Literal["max", "area"] = "max"
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]

@@ -17,9 +17,6 @@ from sensorbot.spectra.preprocessing.base import PreprocessStep
 class Passthrough(PreprocessStep):
     """No change: the spectra and their axis as given (a "none" choice in a search space)."""
 
-    def __init__(self) -> None:
-        pass
-
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:

@@ -99,11 +99,6 @@ class Pipeline(BaseEstimator):
             )
         return cls(node, where=f"{where}.steps", source=source)
 
-    @classmethod
-    def from_context(cls, ctx: Any, key: str = "preprocess") -> Pipeline:
-        """Build from the config node ``key`` of an experiment's :class:`RunContext`."""
-        return cls.from_config(ctx.node(key), where=key, source=ctx.source_of(key))
-
     def __len__(self) -> int:
         return len(self.steps_)
 

@@ -12,12 +12,14 @@ from typing import Literal
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.preprocessing.adaptive_minmax import MinmaxDiagnostics, adaptive_minmax
-from sensorbot.spectra.preprocessing.base import BackgroundStep
+from sensorbot.spectra.preprocessing.base import BackgroundStep, WavenumberRange
 
 
 @PREPROCESS.register("region_background")
-class RegionBackground(MinmaxDiagnostics, BackgroundStep):
+@declared
+class RegionBackground(WavenumberRange, MinmaxDiagnostics, BackgroundStep):
     """Redo the adaptive minmax background subtraction inside ``[start, stop]`` cm⁻¹ only.
 
     The points outside the range are unchanged; inside, the spectrum minus the background fitted to
@@ -27,21 +29,9 @@ class RegionBackground(MinmaxDiagnostics, BackgroundStep):
 
     per_spectrum = ("background_", "fs_ratio_", "order_", "fit_iterations_", "fit_stop_")
 
-    def __init__(
-        self,
-        start: float,
-        stop: float,
-        variant: Literal["plain", "weighted"] = "plain",
-        clip_negative: bool = True,
-        n_jobs: int = -1,
-    ) -> None:
-        self.start = start
-        self.stop = stop
-        self.variant = variant
-        self.clip_negative = clip_negative
-        self.n_jobs = n_jobs
-        if not stop > start:
-            raise ValueError(f"stop ({stop} cm^-1) must be greater than start ({start} cm^-1)")
+    variant: Literal["plain", "weighted"] = "plain"
+    clip_negative: bool = True
+    n_jobs: int = -1
 
     def _region(self, wavenumbers: np.ndarray) -> np.ndarray:
         sel = (wavenumbers >= self.start) & (wavenumbers <= self.stop)

@@ -9,36 +9,33 @@ spacing is the mean spacing of the axis (a.u. per (cm⁻¹)^deriv), which assume
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from scipy.signal import savgol_filter
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 
 
 @PREPROCESS.register("savgol")
+@declared
 class SavitzkyGolay(PreprocessStep):
     """Savitzky–Golay smoothing (``deriv: 0``) or derivative of order ``deriv`` (module docs)."""
 
-    def __init__(
-        self,
-        window: int = 11,
-        polyorder: int = 2,
-        deriv: int = 0,
-        mode: Literal["interp", "mirror", "nearest", "constant", "wrap"] = "interp",
-    ) -> None:
-        self.window = window
-        self.polyorder = polyorder
-        self.deriv = deriv
-        self.mode = mode
-        if window < 3 or window % 2 == 0:
-            raise ValueError(f"window must be an odd number of points >= 3, got {window}")
-        if not 0 <= polyorder < window:
-            raise ValueError(f"polyorder must be >= 0 and < window ({window}), got {polyorder}")
-        if not 0 <= deriv <= polyorder:
-            raise ValueError(f"deriv must be between 0 and polyorder ({polyorder}), got {deriv}")
+    window: Annotated[int, Ge(3), Unit("points"), Doc("odd window length")] = 11
+    polyorder: Annotated[int, Ge(0), Doc("polynomial order, < window")] = 2
+    deriv: Annotated[int, Ge(0), Doc("derivative order, <= polyorder; 0 smooths")] = 0
+    mode: Literal["interp", "mirror", "nearest", "constant", "wrap"] = "interp"
+
+    def check_relations(self) -> None:
+        if self.window % 2 == 0:
+            raise ValueError(f"window must be an odd number of points >= 3, got {self.window}")
+        if self.polyorder >= self.window:
+            raise ValueError(f"polyorder must be >= 0 and < window ({self.window}), got {self.polyorder}")
+        if self.deriv > self.polyorder:
+            raise ValueError(f"deriv must be between 0 and polyorder ({self.polyorder}), got {self.deriv}")
 
     def min_points(self) -> int:
         return self.window

@@ -21,15 +21,19 @@ them it is non-negative least squares, and the test checks it against ``scipy.op
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Ge, declared
 from sensorbot.spectra.preprocessing._polyfit import basis
 from sensorbot.spectra.preprocessing.artifact import load_artifact, reference_on_axis
 from sensorbot.spectra.preprocessing.base import PreprocessStep, check_axis
 
 
 @PREPROCESS.register("spectral_unmixing")
+@declared
 class SpectralUnmixing(PreprocessStep):
     """Fit non-negative amounts of ``k`` reference spectra (see module docs); remove them or keep the residual.
 
@@ -40,38 +44,28 @@ class SpectralUnmixing(PreprocessStep):
 
     per_spectrum = ("abundances_", "residual_norm_")
 
-    def __init__(
-        self,
-        paths: list[str] | None = None,
-        reference_wavenumbers: list[float] | None = None,
-        reference_intensities: list[list[float]] | None = None,
-        poly_order: int | None = None,
-        sum_to_one: bool = False,
-        nonnegative_residual: bool = False,
-        subtract: bool = True,
-        resample: bool = False,
-    ) -> None:
-        self.paths = paths
-        self.reference_wavenumbers = reference_wavenumbers
-        self.reference_intensities = reference_intensities
-        self.poly_order = poly_order
-        self.sum_to_one = sum_to_one
-        self.nonnegative_residual = nonnegative_residual
-        self.subtract = subtract
-        self.resample = resample
-        if (not paths) == (reference_wavenumbers is None):
+    paths: list[str] | None = None
+    reference_wavenumbers: list[float] | None = None
+    reference_intensities: list[list[float]] | None = None
+    poly_order: Annotated[int, Ge(0)] | None = None
+    sum_to_one: bool = False
+    nonnegative_residual: bool = False
+    subtract: bool = True
+    resample: bool = False
+
+    def check_relations(self) -> None:
+        if (not self.paths) == (self.reference_wavenumbers is None):
             raise ValueError(
                 "give the references either as 'paths' (two-column files) or as 'reference_wavenumbers' + "
                 "'reference_intensities' (one list per reference)"
             )
-        if reference_wavenumbers is not None and (
-            not reference_intensities or any(len(r) != len(reference_wavenumbers) for r in reference_intensities)
+        if self.reference_wavenumbers is not None and (
+            not self.reference_intensities
+            or any(len(r) != len(self.reference_wavenumbers) for r in self.reference_intensities)
         ):
             raise ValueError(
                 "every list in 'reference_intensities' must have as many values as 'reference_wavenumbers'"
             )
-        if poly_order is not None and poly_order < 0:
-            raise ValueError(f"poly_order must be >= 0 or null (no polynomial), got {poly_order}")
 
     def min_points(self) -> int:
         return (self.poly_order or 0) + 3

@@ -19,11 +19,12 @@ The whole batch is decomposed in one PyWavelets call along ``axis=1``; threshold
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 
 
@@ -61,35 +62,27 @@ def _noise_sigma(detail: np.ndarray) -> np.ndarray:
 
 
 @PREPROCESS.register("wavelet_denoise")
+@declared
 class WaveletDenoise(PreprocessStep):
     """Wavelet shrinkage of the detail coefficients; MATLAB ``wden`` semantics (see module docs)."""
 
-    def __init__(
-        self,
-        wavelet: str = "sym8",
-        level: int = 5,
-        threshold_rule: Literal["universal", "minimax", "sure", "heursure"] = "universal",
-        mode: Literal["soft", "hard"] = "soft",
-        noise_scale: Literal["first_level", "level_dependent", "none"] = "first_level",
-        extension: str = "symmetric",
-    ) -> None:
+    wavelet: str = "sym8"
+    level: Annotated[int, Ge(1), Doc("decomposition levels")] = 5
+    threshold_rule: Literal["universal", "minimax", "sure", "heursure"] = "universal"
+    mode: Literal["soft", "hard"] = "soft"
+    noise_scale: Literal["first_level", "level_dependent", "none"] = "first_level"
+    extension: str = "symmetric"
+
+    def check_relations(self) -> None:
         import pywt
 
-        self.wavelet = wavelet
-        self.level = level
-        self.threshold_rule = threshold_rule
-        self.mode = mode
-        self.noise_scale = noise_scale
-        self.extension = extension
-        if wavelet not in pywt.wavelist(kind="discrete"):
+        if self.wavelet not in pywt.wavelist(kind="discrete"):
             raise ValueError(
-                f"unknown discrete wavelet {wavelet!r}; PyWavelets offers e.g. sym4, sym8, db4, coif3 "
+                f"unknown discrete wavelet {self.wavelet!r}; PyWavelets offers e.g. sym4, sym8, db4, coif3 "
                 "(pywt.wavelist(kind='discrete'))"
             )
-        if extension not in pywt.Modes.modes:
-            raise ValueError(f"unknown extension {extension!r}; one of {', '.join(pywt.Modes.modes)}")
-        if level < 1:
-            raise ValueError(f"level must be >= 1, got {level}")
+        if self.extension not in pywt.Modes.modes:
+            raise ValueError(f"unknown extension {self.extension!r}; one of {', '.join(pywt.Modes.modes)}")
 
     def min_points(self) -> int:
         import pywt

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from sensorbot.registry import READER
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import Spectrum
 from sensorbot.spectra.readers.base import SpectrumFileError, check_finite, merge_duplicates
 from sensorbot.spectra.readers.text import read_lines
@@ -38,14 +39,14 @@ def is_bwtek(first_line: str) -> bool:
 
 
 @READER.register("bwtek")
+@declared
 class BWTekReader:
     """Read a B&W Tek export: ``x_column`` against ``y_column`` of the table after the header."""
 
     extensions = (".txt",)
 
-    def __init__(self, x_column: str = "Raman Shift", y_column: str = "Dark Subtracted #1") -> None:
-        self.x_column = x_column
-        self.y_column = y_column
+    x_column: str = "Raman Shift"
+    y_column: str = "Dark Subtracted #1"
 
     def read_arrays(self, path: Path | str) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
         path = Path(path)

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from sensorbot.registry import DATASET, INPUT_PATH, READER, build
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import SpectralSet, Spectrum
 from sensorbot.spectra.readers.base import resolve_path, spectra_to_set
 from sensorbot.spectra.readers.bwtek import BWTekReader, is_bwtek
@@ -77,6 +78,7 @@ def find_files(root: Path, pattern: str, recursive: bool) -> list[Path]:
 
 
 @DATASET.register("files")
+@declared
 class FilesDataset:
     """Spectra from files and folders.
 
@@ -88,28 +90,19 @@ class FilesDataset:
     to put spectra on a common axis; without it all files must share one axis.
     """
 
-    def __init__(
-        self,
-        paths: list[INPUT_PATH],
-        pattern: str = "*",
-        reader: str | dict[str, Any] = "auto",
-        recursive: bool = True,
-        groups: str = "subfolder",
-        resample: dict[str, Any] | None = None,
-    ) -> None:
-        if not paths:
+    paths: list[INPUT_PATH]
+    pattern: str = "*"
+    reader: str | dict[str, Any] = "auto"
+    recursive: bool = True
+    groups: Literal["subfolder", "none"] = "subfolder"
+    resample: dict[str, Any] | None = None
+
+    def check_relations(self) -> None:
+        if not self.paths:
             raise ValueError("parameter 'paths': give at least one file or folder")
-        if groups not in ("subfolder", "none"):
-            raise ValueError(f"parameter 'groups': expected 'subfolder' or 'none', got {groups!r}")
-        check_resample(resample)
-        for i, p in enumerate(paths):
+        check_resample(self.resample)
+        for i, p in enumerate(self.paths):
             resolve_path(p, parameter=f"paths[{i}]")
-        self.paths = paths
-        self.pattern = pattern
-        self.reader = reader
-        self.recursive = recursive
-        self.groups = groups
-        self.resample = resample
 
     def files(self) -> list[tuple[Path, str]]:
         """``(file, group)`` for every matching file, in order of ``paths``."""

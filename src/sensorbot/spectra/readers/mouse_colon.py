@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from sensorbot.registry import DATASET, INPUT_PATH
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.readers.base import SpectrumFileError, resolve_path
 
@@ -19,18 +20,19 @@ DEFAULT_FILE = "../shared/data/mice_colon/DATA_dp_wc_bc.RData"
 
 
 @DATASET.register("mouse_colon")
+@declared
 class MouseColonDataset:
     """Mouse colon spectra: labels = coarse class; metadata ``mouse``, ``detail``, ``tissue``, ``name``.
 
     ``classes`` keeps only those coarse classes (e.g. ``[Normal, Adenom, Karzinom]``).
     """
 
-    def __init__(self, path: INPUT_PATH = DEFAULT_FILE, classes: list[str] | None = None) -> None:
-        file = resolve_path(path)
-        if not file.is_file():
-            raise ValueError(f"parameter 'path': {path!r} is not an .RData file")
-        self.path = path
-        self.classes = classes
+    path: INPUT_PATH = DEFAULT_FILE
+    classes: list[str] | None = None
+
+    def check_relations(self) -> None:
+        if not resolve_path(self.path).is_file():
+            raise ValueError(f"parameter 'path': {self.path!r} is not an .RData file")
 
     def load(self) -> SpectralSet:
         import rdata

@@ -7,10 +7,13 @@ incubated particles (``*FW.CSV``), sea-water (``*SW.CSV``) and pristine ``Refere
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import DATASET, INPUT_PATH
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.readers.base import PACKAGE_DATA, resolve_path
 from sensorbot.spectra.readers.wide import WideTableReader
@@ -20,6 +23,7 @@ WATERS = {"FW": "*FW.CSV", "SW": "*SW.CSV", "ref": "References.CSV"}
 
 
 @DATASET.register("rampp")
+@declared
 class RamppDataset:
     """RaMPP spectra; labels = polymer, metadata ``water`` (FW/SW/ref), ``variant``, ``source``, ``name``.
 
@@ -27,16 +31,12 @@ class RamppDataset:
     (absolute or relative to the repository root). ``waters`` selects FW/SW/ref (default all).
     """
 
-    def __init__(self, path: INPUT_PATH | None = None, waters: list[str] | None = None) -> None:
-        self.path = path
-        self.waters = waters
-        for water in waters or []:
-            if water not in WATERS:
-                raise ValueError(f"parameter 'waters': unknown {water!r}; expected some of {list(WATERS)}")
-        if path is not None:
-            folder = resolve_path(path)
-            if not folder.is_dir():
-                raise ValueError(f"parameter 'path': {path!r} is not a folder holding the RaMPP CSVs")
+    path: INPUT_PATH | None = None
+    waters: list[Literal["FW", "SW", "ref"]] | None = None
+
+    def check_relations(self) -> None:
+        if self.path is not None and not resolve_path(self.path).is_dir():
+            raise ValueError(f"parameter 'path': {self.path!r} is not a folder holding the RaMPP CSVs")
 
     @property
     def folder(self):

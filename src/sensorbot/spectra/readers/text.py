@@ -12,11 +12,13 @@ from __future__ import annotations
 import io
 import re
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import READER
+from sensorbot.registry.declare import Ge, declared
 from sensorbot.spectra.model import Spectrum
 from sensorbot.spectra.readers.base import SpectrumFileError, merge_duplicates
 
@@ -69,6 +71,7 @@ def header_metadata(lines: list[str]) -> dict[str, str]:
 
 
 @READER.register("text")
+@declared
 class TextReader:
     """Two-column text: ``x_column`` wavenumbers (cm⁻¹), ``y_column`` intensities.
 
@@ -79,29 +82,16 @@ class TextReader:
 
     extensions = (".txt", ".dat", ".csv", ".tsv", ".xy")
 
-    def __init__(
-        self,
-        sep: str | None = None,
-        decimal: str | None = None,
-        header_lines: int | None = None,
-        max_header_lines: int = 200,
-        x_column: int = 0,
-        y_column: int = 1,
-    ) -> None:
-        if sep is not None and sep not in ("\t", ";", ",", " ", "whitespace"):
-            raise ValueError(f"sep must be tab, ';', ',', ' ' or 'whitespace', got {sep!r}")
-        if decimal not in (None, ".", ","):
-            raise ValueError(f"decimal must be '.' or ',', got {decimal!r}")
-        if header_lines is not None and header_lines < 0:
-            raise ValueError(f"header_lines must be >= 0, got {header_lines}")
-        if x_column < 0 or y_column < 0 or x_column == y_column:
-            raise ValueError(f"x_column ({x_column}) and y_column ({y_column}) must be distinct and >= 0")
-        self.sep = sep
-        self.decimal = decimal
-        self.header_lines = header_lines
-        self.max_header_lines = max_header_lines
-        self.x_column = x_column
-        self.y_column = y_column
+    sep: Literal["\t", ";", ",", " ", "whitespace"] | None = None
+    decimal: Literal[".", ","] | None = None
+    header_lines: Annotated[int, Ge(0)] | None = None
+    max_header_lines: int = 200
+    x_column: Annotated[int, Ge(0)] = 0
+    y_column: Annotated[int, Ge(0)] = 1
+
+    def check_relations(self) -> None:
+        if self.x_column == self.y_column:
+            raise ValueError(f"x_column ({self.x_column}) and y_column ({self.y_column}) must be distinct and >= 0")
 
     def _layout(self, line: str) -> tuple[str | None, str]:
         sep, decimal = guess_layout(line)

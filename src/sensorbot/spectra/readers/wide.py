@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from sensorbot.registry import READER
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import Spectrum
 from sensorbot.spectra.readers.base import SpectrumFileError, merge_duplicates
 
@@ -28,6 +29,7 @@ def sniff_separator(path: Path, line: str) -> str:
 
 
 @READER.register("wide_table")
+@declared
 class WideTableReader:
     """Read a wide table: ``axis_column`` holds wavenumbers (cm⁻¹), every other column a spectrum.
 
@@ -37,12 +39,13 @@ class WideTableReader:
 
     extensions = (".csv", ".tsv")
 
-    def __init__(self, sep: str | None = None, decimal: str = ".", axis_column: str | None = None) -> None:
-        if sep is not None and len(sep) != 1:
-            raise ValueError(f"sep must be one character, got {sep!r}")
-        self.sep = sep
-        self.decimal = decimal
-        self.axis_column = axis_column
+    sep: str | None = None
+    decimal: str = "."
+    axis_column: str | None = None
+
+    def check_relations(self) -> None:
+        if self.sep is not None and len(self.sep) != 1:
+            raise ValueError(f"sep must be one character, got {self.sep!r}")
 
     def read_frame(self, path: Path | str) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """``(wavenumbers (p,), intensities (p, n_spectra), column names)``, axis ascending."""
