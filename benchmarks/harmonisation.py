@@ -215,7 +215,7 @@ def nested_part(space: dict[str, Any] | None) -> None:
             "classes": experiment["dataset"]["classes"],
         },
     ).load()
-    data = Selection(relabel=experiment["task"]["relabel"]).apply(data)
+    data = Selection(relabel=experiment["task"]["relabel"]).selected(data)
     cfg = {"preprocess": experiment["preprocess"], "feature": feature, "classifier": classifier}
     nested = build(EVALUATOR, evaluator, where="evaluator")
     print(

@@ -121,3 +121,36 @@ def test_ideal_simulation_nm_reaches_zero_error(ideal_cases, name: str) -> None:
     error, result = ideal_error(ideal_cases[name], "fixed_point_nm")
     assert error <= 0.001
     assert "joint1.theta" not in result.calibrated  # rotating the whole arm about z0 is ineffective
+
+
+def test_calibrators_declare_their_parameters() -> None:
+    """Keyword-only parameters checked on construction; fixed_point_lm's (with the least-squares stop, declared
+    once) are fixed_point_lm_joint's too; values stay as given, the defaults in use are read from properties."""
+    from sensorbot.calibration.fixed_point_lm import FixedPointLM, LeastSquaresStop
+    from sensorbot.calibration.fixed_point_lm_joint import FixedPointLMJoint
+    from sensorbot.calibration.fixed_point_nm import FixedPointNM
+    from sensorbot.calibration.point_contact_bh import PointContactBH
+    from sensorbot.calibration.registration import NelderMeadRegistration
+
+    with pytest.raises(TypeError):
+        FixedPointLM(40.0)
+    with pytest.raises(ValueError, match=r"^length_bound_mm: 0 is not a valid float > 0, mm"):
+        FixedPointLMJoint(length_bound_mm=0)
+    with pytest.raises(ValueError, match=r"^target_noise_mm: -1 is not a valid float >= 0, mm"):
+        FixedPointLMJoint(target_noise_mm=-1)
+    with pytest.raises(ValueError, match=r"^solution: 'best' is not a valid Literal\['minimum_change'"):
+        FixedPointLM(solution="best")
+    with pytest.raises(ValueError, match=r"^improvement_threshold: 1.0 is not a valid float >= 0 and < 1"):
+        FixedPointNM(improvement_threshold=1.0)
+    with pytest.raises(ValueError, match=r"^initial_step_mm: 0 is not a valid float > 0, mm"):
+        NelderMeadRegistration(initial_step_mm=0)
+    stop = {"ftol": 1e-15, "xtol": 1e-15, "gtol": 1e-15}
+    assert FixedPointLMJoint(max_nfev=50).stop_options() == {**stop, "max_nfev": 50}
+    calibrator = PointContactBH()
+    assert isinstance(calibrator, LeastSquaresStop) and calibrator.stop_options() == {**stop, "max_nfev": 20000}
+    assert calibrator.loop_closing is None and calibrator.excluded is None
+    assert calibrator.loop_row == {"alpha": 3.6, "a": 737.0, "theta": 0.0, "d": 1594.0}
+    assert calibrator.held == ["joint0.alpha", "joint0.theta", "joint2.d", "joint6.alpha"]
+    assert calibrator.loop_closing_calibrated is None
+    with pytest.raises(ValueError, match=r"^loop_closing: needs exactly alpha, a, theta, d .*missing \['alpha'"):
+        PointContactBH(loop_closing={"a": 737.0, "theta": 0.0, "d": 1594.0})

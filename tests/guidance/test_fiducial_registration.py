@@ -121,3 +121,12 @@ def test_pivot_calibration_recovers_tip_and_pivot():
     noisy = pivot_calibration(poses)
     np.testing.assert_allclose(noisy.tip_offset_mm, tip, atol=1.0)
     assert 0.1 < noisy.rms_mm < 0.5
+
+
+def test_registration_parameters_are_checked_on_construction():
+    with pytest.raises(ValueError, match=r"^outlier_factor: 1.0 is not a valid float > 1"):
+        FiducialRegistration(outlier_factor=1.0)
+    with pytest.raises(ValueError, match=r"^method: 'svd' is not a valid Literal\['closed_form', 'lm'\]"):
+        FiducialRegistration(method="svd")
+    with pytest.raises(TypeError):
+        FiducialRegistration("lm")

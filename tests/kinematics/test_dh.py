@@ -216,6 +216,17 @@ def node(**override):
     return base
 
 
+def test_robot_models_keep_their_parameters_and_build_the_robot_once(tmp_path: Path) -> None:
+    from sensorbot.kinematics.robot_model import DHRobotFile, DHRobotModel
+
+    values = {k: v for k, v in node().items() if k != "name"}
+    model = DHRobotModel(**values)
+    assert model.joints is values["joints"]  # kept as given (a clone passes the same objects back)
+    assert model.robot is model.robot and model.robot.n_links == len(values["joints"])
+    with pytest.raises(ConfigError, match=r"^path: robot file '.*absent\.yaml' does not exist"):
+        DHRobotFile(path=str(tmp_path / "absent.yaml"))
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -229,7 +240,10 @@ def node(**override):
         (lambda n: n["joints"][3].update(type="prismatic"), "joints[3].limits: a prismatic joint needs limits"),
         (lambda n: n.pop("units"), "units: missing"),
         (lambda n: n.update(units={"length": "m", "angle": "rad"}), "units:"),
-        (lambda n: n.update(convention="craig"), "convention: 'craig'"),
+        (
+            lambda n: n.update(convention="craig"),
+            "robot.convention (in conf/robot/puma560.yaml): 'craig' is not a valid Literal['standard', 'modified']",
+        ),
     ],
 )
 def test_bad_robot_files_name_the_file_and_field(change, message: str) -> None:

@@ -25,6 +25,7 @@ registration's scale factor then absorbs the size error (§5.4.6).
 from __future__ import annotations
 
 import logging
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -41,6 +42,7 @@ from sensorbot.calibration.identifiability import QRIdentification, identify_by_
 from sensorbot.calibration.uncertainty import UNDETERMINED, CalibrationUncertainty, frame_orientation_ratio
 from sensorbot.kinematics.dh import DHRobot
 from sensorbot.registry import CALIBRATION
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 
 log = logging.getLogger(__name__)
 
@@ -158,8 +160,28 @@ class DeviationResiduals:
         return np.einsum("kba,kbl->kal", self.whitening, jp - fixed).reshape(-1, jp.shape[2])
 
 
+#: The most residual evaluations of one ``least_squares`` run.
+MaxEvaluations = Annotated[int, Ge(1), Doc("most residual evaluations of one least-squares run")]
+
+
+@declared
+class LeastSquaresStop:
+    """When scipy's ``least_squares`` stops (its ``ftol``, ``xtol``, ``gtol``, ``max_nfev``), declared once
+    for the least-squares calibrations."""
+
+    ftol: Annotated[float, Ge(0), Doc("relative change of the cost that stops the solver")] = 1e-15
+    xtol: Annotated[float, Ge(0), Doc("relative change of the parameters that stops the solver")] = 1e-15
+    gtol: Annotated[float, Ge(0), Doc("gradient norm that stops the solver")] = 1e-15
+    max_nfev: MaxEvaluations = 2000
+
+    def stop_options(self) -> dict[str, Any]:
+        """The stopping keywords of ``scipy.optimize.least_squares``."""
+        return {"ftol": self.ftol, "xtol": self.xtol, "gtol": self.gtol, "max_nfev": self.max_nfev}
+
+
 @CALIBRATION.register("fixed_point_lm")
-class FixedPointLM(Calibrator):
+@declared
+class FixedPointLM(LeastSquaresStop, Calibrator):
     """Bounded least squares on the fixed-point deviations with QR/SVD identifiability (seed §5.10).
 
     ``weighting: joint_noise`` whitens each deviation by the joint noise (half-widths
@@ -176,59 +198,23 @@ class FixedPointLM(Calibrator):
     the earlier scheme: calibrate only the parameters a pivoted QR selects, the rest stay fixed.
     """
 
-    def __init__(
-        self,
-        length_bound_mm: float = 50.0,
-        angle_bound_rad: float = 0.6,
-        zero_tolerance: float = 1e-9,
-        rank_tolerance: float = 1e-6,
-        solution: str = "minimum_change",
-        prior_sigma_mm: float = 10.0,
-        scale_gauge: str = "auto",
-        scale_gauge_weight: float = 1.0,
-        weighting: str = "joint_noise",
-        revolute_noise_rad: float = 1e-3,
-        prismatic_noise_mm: float = 1.0,
-        min_passes: int = 3,
-        max_identifications: int = 10,
-        minimum_change_passes: int = 2,
-        minimum_change_tolerance: float = 2.0,
-        ftol: float = 1e-15,
-        xtol: float = 1e-15,
-        gtol: float = 1e-15,
-        max_nfev: int = 2000,
-    ) -> None:
-        if length_bound_mm <= 0 or angle_bound_rad <= 0:
-            raise ValueError("length_bound_mm and angle_bound_rad must be positive")
-        if solution not in ("minimum_change", "identifiable_subset"):
-            raise ValueError(f"solution: {solution!r}; expected 'minimum_change' or 'identifiable_subset'")
-        if prior_sigma_mm <= 0:
-            raise ValueError(f"prior_sigma_mm: {prior_sigma_mm}; expected a positive length in mm")
-        if scale_gauge not in ("auto", "none"):
-            raise ValueError(f"scale_gauge: {scale_gauge!r}; expected 'auto' or 'none'")
-        if weighting not in ("none", "joint_noise"):
-            raise ValueError(f"weighting: {weighting!r}; expected 'none' or 'joint_noise'")
-        if revolute_noise_rad <= 0 or prismatic_noise_mm <= 0:
-            raise ValueError("revolute_noise_rad and prismatic_noise_mm must be positive (they set the covariance)")
-        self.length_bound_mm = length_bound_mm
-        self.angle_bound_rad = angle_bound_rad
-        self.zero_tolerance = zero_tolerance
-        self.rank_tolerance = rank_tolerance
-        self.solution = solution
-        self.prior_sigma_mm = prior_sigma_mm
-        self.scale_gauge = scale_gauge
-        self.scale_gauge_weight = scale_gauge_weight
-        self.weighting = weighting
-        self.revolute_noise_rad = revolute_noise_rad
-        self.prismatic_noise_mm = prismatic_noise_mm
-        self.min_passes = min_passes
-        self.max_identifications = max_identifications
-        self.minimum_change_passes = minimum_change_passes
-        self.minimum_change_tolerance = minimum_change_tolerance
-        self.ftol = ftol
-        self.xtol = xtol
-        self.gtol = gtol
-        self.max_nfev = max_nfev
+    length_bound_mm: Annotated[float, Gt(0), Unit("mm"), Doc("half-width of the box around the initial lengths")] = 50.0
+    angle_bound_rad: Annotated[float, Gt(0), Unit("rad"), Doc("half-width of the box around the initial angles")] = 0.6
+    zero_tolerance: Annotated[float, Ge(0), Doc("relative column norm of an unidentifiable parameter")] = 1e-9
+    rank_tolerance: Annotated[float, Ge(0), Doc("pivot |R_kk|/|R_00| below which a parameter is dependent")] = 1e-6
+    solution: Literal["minimum_change", "identifiable_subset"] = "minimum_change"
+    prior_sigma_mm: Annotated[float, Gt(0), Unit("mm"), Doc("directions known worse than this stay initial")] = 10.0
+    scale_gauge: Literal["auto", "none"] = "auto"
+    scale_gauge_weight: Annotated[float, Ge(0), Doc("weight of the size-holding residual")] = 1.0
+    weighting: Literal["none", "joint_noise"] = "joint_noise"
+    revolute_noise_rad: Annotated[float, Gt(0), Unit("rad"), Doc("uniform revolute joint noise half-width")] = 1e-3
+    prismatic_noise_mm: Annotated[float, Gt(0), Unit("mm"), Doc("uniform prismatic joint noise half-width")] = 1.0
+    min_passes: Annotated[int, Ge(1), Doc("re-weight and re-solve at least this often")] = 3
+    max_identifications: Annotated[int, Ge(1), Doc("most identification rounds")] = 10
+    minimum_change_passes: Annotated[int, Ge(1), Doc("rounds of the minimum-change step")] = 2
+    minimum_change_tolerance: Annotated[
+        float, Ge(0), Doc("allowed objective rise per held or pinned direction, in noise variances")
+    ] = 2.0
 
     def calibrate(self, robot: DHRobot, data: FixedPointData) -> CalibrationResult:
         data.validate(robot)
@@ -466,10 +452,7 @@ class FixedPointLM(Calibrator):
             bounds=(lower[idx], upper[idx]),
             method="trf",
             x_scale="jac",
-            ftol=self.ftol,
-            xtol=self.xtol,
-            gtol=self.gtol,
-            max_nfev=self.max_nfev,
+            **self.stop_options(),
         )
         return full(sol.x), sol
 

@@ -13,9 +13,8 @@ registration points no longer goes into the similarity unchecked.
 
 from __future__ import annotations
 
-import inspect
-import typing
 from dataclasses import replace
+from typing import Annotated
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -26,6 +25,7 @@ from sensorbot.calibration.fixed_point_lm import DeviationResiduals, FixedPointL
 from sensorbot.calibration.registration import RegistrationReadings, Similarity, check_registration_points, umeyama
 from sensorbot.kinematics.dh import DHRobot
 from sensorbot.registry import CALIBRATION
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 
 
 def similarity_of(x: np.ndarray, start: Similarity) -> Similarity:
@@ -43,20 +43,17 @@ def invert(similarity: Similarity) -> Similarity:
 
 
 @CALIBRATION.register("fixed_point_lm_joint")
+@declared
 class FixedPointLMJoint(FixedPointLM):
     """Fixed-point calibration with the registration readings as data (model and similarity jointly).
 
     Takes every ``fixed_point_lm`` parameter plus ``target_noise_mm`` (standard deviation of each
-    fiducial coordinate). Without registration readings it is ``fixed_point_lm``.
+    fiducial coordinate, mm). Without registration readings it is ``fixed_point_lm``.
     """
 
     uses_registration = True
 
-    def __init__(self, target_noise_mm: float = 0.0, **options) -> None:
-        super().__init__(**options)
-        if target_noise_mm < 0:
-            raise ValueError(f"target_noise_mm: {target_noise_mm}; expected ≥ 0 (mm)")
-        self.target_noise_mm = target_noise_mm
+    target_noise_mm: Annotated[float, Ge(0), Unit("mm"), Doc("std of each target-frame fiducial coordinate")] = 0.0
 
     def calibrate(
         self, robot: DHRobot, data: FixedPointData, registration: RegistrationReadings | None = None
@@ -85,9 +82,8 @@ class FixedPointLMJoint(FixedPointLM):
             lo = np.concatenate([lower[free], np.full(7, -np.inf)])
             hi = np.concatenate([upper[free], np.full(7, np.inf)])
             sol = least_squares(
-                fun, np.clip(x, lo, hi), jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                ftol=self.ftol, xtol=self.xtol, gtol=self.gtol, max_nfev=self.max_nfev,
-            )  # fmt: skip
+                fun, np.clip(x, lo, hi), jac=jac, bounds=(lo, hi), method="trf", x_scale="jac", **self.stop_options()
+            )
             n_eval += int(sol.nfev)
             x = sol.x
             params[free] = x[: len(free)]
@@ -193,18 +189,3 @@ class FixedPointLMJoint(FixedPointLM):
         out = np.zeros((len(params), len(params)))
         out[np.ix_(free, free)] = full[: len(free), : len(free)]
         return out
-
-
-def _declare_shared_parameters() -> None:
-    """Expose ``fixed_point_lm``'s parameters in this class's signature (validated from YAML like its own)."""
-    base = inspect.signature(FixedPointLM.__init__)
-    own = inspect.signature(FixedPointLMJoint.__init__)
-    parameters = [*base.parameters.values(), own.parameters["target_noise_mm"]]
-    FixedPointLMJoint.__init__.__signature__ = base.replace(parameters=parameters)
-    FixedPointLMJoint.__init__.__annotations__ = {
-        **typing.get_type_hints(FixedPointLM.__init__),
-        "target_noise_mm": float,
-    }
-
-
-_declare_shared_parameters()

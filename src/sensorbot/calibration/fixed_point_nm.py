@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Annotated
 
 import numpy as np
 from scipy.optimize import minimize
@@ -40,6 +41,7 @@ from sensorbot.calibration.fixed_point import (
 from sensorbot.calibration.identifiability import effective_parameters_by_perturbation, nudge_null_parameters
 from sensorbot.kinematics.dh import DHRobot
 from sensorbot.registry import CALIBRATION
+from sensorbot.registry.declare import Doc, Ge, Gt, Lt, Unit, declared
 
 log = logging.getLogger(__name__)
 
@@ -47,58 +49,30 @@ MM_PER_M = 1000.0
 
 
 @CALIBRATION.register("fixed_point_nm")
+@declared
 class FixedPointNM(Calibrator):
     """The seed's technique: perturbation identification + bounded, repeated Nelder–Mead (§5.4.4)."""
 
-    def __init__(
-        self,
-        perturbation_length_m: float = 1000.0,
-        perturbation_angle_rad: float = math.pi / 3,
-        change_tolerance: float = 1e-9,
-        change_floor_m: float = 1e-10,
-        null_length_m: float = 1e-9,
-        null_angle_rad: float = 1e-9,
-        nudge_length_m: float = 0.01,
-        nudge_angle_rad: float = 0.1,
-        length_bound_m: float = 0.02,
-        angle_bound_rad: float = 0.3,
-        improvement_threshold: float = 0.01,
-        max_optimizations: int = 30,
-        max_identifications: int = 10,
-        max_deep_rounds: int = 10,
-        xatol: float = 1e-10,
-        fatol: float = 1e-13,
-        max_evaluations_per_parameter: int = 1000,
-        adaptive: bool = False,
-    ) -> None:
-        for key, value in (
-            ("perturbation_length_m", perturbation_length_m),
-            ("perturbation_angle_rad", perturbation_angle_rad),
-            ("length_bound_m", length_bound_m),
-            ("angle_bound_rad", angle_bound_rad),
-        ):
-            if value <= 0:
-                raise ValueError(f"{key} must be positive, got {value}")
-        if not 0 <= improvement_threshold < 1:
-            raise ValueError(f"improvement_threshold is a fraction in [0, 1), got {improvement_threshold}")
-        self.perturbation_length_m = perturbation_length_m
-        self.perturbation_angle_rad = perturbation_angle_rad
-        self.change_tolerance = change_tolerance
-        self.change_floor_m = change_floor_m
-        self.null_length_m = null_length_m
-        self.null_angle_rad = null_angle_rad
-        self.nudge_length_m = nudge_length_m
-        self.nudge_angle_rad = nudge_angle_rad
-        self.length_bound_m = length_bound_m
-        self.angle_bound_rad = angle_bound_rad
-        self.improvement_threshold = improvement_threshold
-        self.max_optimizations = max_optimizations
-        self.max_identifications = max_identifications
-        self.max_deep_rounds = max_deep_rounds
-        self.xatol = xatol
-        self.fatol = fatol
-        self.max_evaluations_per_parameter = max_evaluations_per_parameter
-        self.adaptive = adaptive
+    perturbation_length_m: Annotated[float, Gt(0), Unit("m"), Doc("perturbation of a length (§5.4.4.2)")] = 1000.0
+    perturbation_angle_rad: Annotated[float, Gt(0), Unit("rad"), Doc("perturbation of an angle")] = math.pi / 3
+    change_tolerance: Annotated[float, Ge(0), Doc("relative change of the mean deviation that counts")] = 1e-9
+    change_floor_m: Annotated[float, Ge(0), Unit("m"), Doc("least change that counts (float rounding)")] = 1e-10
+    null_length_m: Annotated[float, Ge(0), Unit("m"), Doc("a length this close to 0 is null (deep mode)")] = 1e-9
+    null_angle_rad: Annotated[float, Ge(0), Unit("rad"), Doc("an angle this close to k·2π is null")] = 1e-9
+    nudge_length_m: Annotated[float, Unit("m"), Doc("added to null effective lengths")] = 0.01
+    nudge_angle_rad: Annotated[float, Unit("rad"), Doc("added to null effective angles")] = 0.1
+    length_bound_m: Annotated[float, Gt(0), Unit("m"), Doc("half-width of the box around the initial lengths")] = 0.02
+    angle_bound_rad: Annotated[float, Gt(0), Unit("rad"), Doc("half-width of the box around the initial angles")] = 0.3
+    improvement_threshold: Annotated[
+        float, Ge(0), Lt(1), Doc("repeat Nelder–Mead while the mean deviation drops by more than this fraction")
+    ] = 0.01
+    max_optimizations: Annotated[int, Ge(1), Doc("most Nelder–Mead runs per identification")] = 30
+    max_identifications: Annotated[int, Ge(1), Doc("most identification rounds")] = 10
+    max_deep_rounds: Annotated[int, Ge(0), Doc("most nudge-and-search rounds of deep identification")] = 10
+    xatol: Annotated[float, Ge(0), Doc("Nelder–Mead parameter tolerance (m, rad)")] = 1e-10
+    fatol: Annotated[float, Ge(0), Unit("m"), Doc("Nelder–Mead objective tolerance")] = 1e-13
+    max_evaluations_per_parameter: Annotated[int, Ge(1), Doc("Nelder–Mead evaluations per effective parameter")] = 1000
+    adaptive: Annotated[bool, Doc("Gao–Han adaptive coefficients (not the seed's)")] = False
 
     # ------------------------------------------------------------ §5.4.4.2
     def identify(self, robot: DHRobot, data: FixedPointData, deep: bool) -> np.ndarray:

@@ -13,15 +13,21 @@ open-loop tip positions are wrong (Tables 5.2 and 5.3).
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Annotated
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from sensorbot.calibration.fixed_point import CalibrationResult, Calibrator, FixedPointData, mean_deviation
+from sensorbot.calibration.fixed_point_lm import LeastSquaresStop, MaxEvaluations
 from sensorbot.kinematics.dh import DHRobot, Link
 from sensorbot.registry import CALIBRATION
+from sensorbot.registry.declare import Doc, declared
 
 LOOP_KEYS = ("alpha", "a", "theta", "d")
+# Seed Table 5.1: the initial loop row (mm, rad) and the parameters marked with asterisks.
+SEED_LOOP_ROW = {"alpha": 3.6, "a": 737.0, "theta": 0.0, "d": 1594.0}
+SEED_EXCLUDED = ("joint0.alpha", "joint0.theta", "joint2.d", "joint6.alpha")
 
 
 def closed_loop_robot(robot: DHRobot, loop: Link) -> DHRobot:
@@ -30,39 +36,41 @@ def closed_loop_robot(robot: DHRobot, loop: Link) -> DHRobot:
 
 
 @CALIBRATION.register("point_contact_bh")
-class PointContactBH(Calibrator):
+@declared
+class PointContactBH(LeastSquaresStop, Calibrator):
     """Point-contact calibration with a loop-closing row and one known length (Bennett & Hollerbach).
 
     ``loop_closing`` is the initial loop row (mm, rad); ``excluded`` names parameters held at their
-    initial values (row 0 is the loop row). After ``calibrate``, ``loop_closing_calibrated`` holds
-    the fitted loop row.
+    initial values (row 0 is the loop row); when not given, both are seed Table 5.1's (``loop_row``
+    and ``held`` are the values in use). After ``calibrate``, ``loop_closing_calibrated`` holds the
+    fitted loop row (``None`` before).
     """
 
-    def __init__(
-        self,
-        loop_closing: dict[str, float] | None = None,
-        excluded: list[str] | None = None,
-        ftol: float = 1e-15,
-        xtol: float = 1e-15,
-        gtol: float = 1e-15,
-        max_nfev: int = 20000,
-    ) -> None:
-        loop_closing = loop_closing or {"alpha": 3.6, "a": 737.0, "theta": 0.0, "d": 1594.0}
-        missing = [k for k in LOOP_KEYS if k not in loop_closing]
-        extra = sorted(set(loop_closing) - set(LOOP_KEYS))
+    loop_closing: Annotated[
+        dict[str, float] | None, Doc("initial loop row {alpha, a, theta, d} (mm, rad); default seed Table 5.1")
+    ] = None
+    excluded: Annotated[list[str] | None, Doc("parameters held at their initial values; default Table 5.1's")] = None
+    max_nfev: MaxEvaluations = 20000
+
+    loop_closing_calibrated = None  # set by calibrate
+
+    @property
+    def loop_row(self) -> dict[str, float]:
+        """The initial loop row: ``loop_closing``, or the seed's when not given."""
+        return self.loop_closing or dict(SEED_LOOP_ROW)
+
+    @property
+    def held(self) -> list[str]:
+        """The parameters held at their initial values: ``excluded``, or the seed's when not given."""
+        return self.excluded if self.excluded is not None else list(SEED_EXCLUDED)
+
+    def check_relations(self) -> None:
+        missing = [k for k in LOOP_KEYS if k not in self.loop_row]
+        extra = sorted(set(self.loop_row) - set(LOOP_KEYS))
         if missing or extra:
             raise ValueError(
                 f"loop_closing: needs exactly alpha, a, theta, d (mm, rad); missing {missing}, unknown {extra}"
             )
-        self.loop_closing = loop_closing
-        self.excluded = (
-            excluded if excluded is not None else ["joint0.alpha", "joint0.theta", "joint2.d", "joint6.alpha"]
-        )
-        self.ftol = ftol
-        self.xtol = xtol
-        self.gtol = gtol
-        self.max_nfev = max_nfev
-        self.loop_closing_calibrated: dict[str, float] | None = None
 
     def calibrate(self, robot: DHRobot, data: FixedPointData) -> CalibrationResult:
         if len(data.point_ids) != 1:
@@ -71,15 +79,15 @@ class PointContactBH(Calibrator):
                 f"got {len(data.point_ids)} fixed points"
             )
         data.validate(robot)
-        loop = Link("fixed", *(float(self.loop_closing[k]) for k in LOOP_KEYS))
+        loop = Link("fixed", *(float(self.loop_row[k]) for k in LOOP_KEYS))
         closed = closed_loop_robot(robot, loop)
         names = closed.parameter_names()
-        unknown = sorted(set(self.excluded) - set(names))
+        unknown = sorted(set(self.held) - set(names))
         if unknown:
             raise ValueError(
                 f"excluded: {unknown[0]!r} is not a parameter of the closed loop ({names[0]} … {names[-1]})"
             )
-        free = np.array([n not in self.excluded for n in names])
+        free = np.array([n not in self.held for n in names])
         idx = np.flatnonzero(free)
         params = closed.parameters.ravel().copy()
 
@@ -99,10 +107,7 @@ class PointContactBH(Calibrator):
             params[idx],
             jac=jac,
             method="lm",
-            ftol=self.ftol,
-            xtol=self.xtol,
-            gtol=self.gtol,
-            max_nfev=self.max_nfev,
+            **self.stop_options(),
         )
         params[idx] = sol.x
         fitted = closed.with_parameters(params)
@@ -112,7 +117,7 @@ class PointContactBH(Calibrator):
         return CalibrationResult(
             robot=calibrated_robot,
             calibrated=[names[k] for k in idx],
-            excluded={n: "excluded (known or unidentifiable, seed Table 5.1 asterisk)" for n in self.excluded},
+            excluded={n: "excluded (known or unidentifiable, seed Table 5.1 asterisk)" for n in self.held},
             mean_deviation_before_mm=mean_deviation(robot, data),
             mean_deviation_after_mm=mean_deviation(calibrated_robot, data),
             n_evaluations=int(sol.nfev),

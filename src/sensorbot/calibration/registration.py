@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, replace
+from typing import Annotated
 
 import numpy as np
 from scipy.optimize import minimize
@@ -24,6 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from sensorbot.kinematics.dh import DHRobot, euler_zyz_to_matrix
 from sensorbot.registry import REGISTRATION
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,7 @@ def mean_distance(similarity: Similarity, base: np.ndarray, target: np.ndarray) 
 
 
 @REGISTRATION.register("similarity_nm")
+@declared
 class NelderMeadRegistration(Registration):
     """The seed's registration: Nelder–Mead on the mean distance (Eq. 5.14, 5.18), restarted.
 
@@ -167,25 +170,14 @@ class NelderMeadRegistration(Registration):
     ``restart_tolerance_mm`` (a lone Nelder–Mead run can stall on this non-smooth objective).
     """
 
-    def __init__(
-        self,
-        initial_step_mm: float = 10.0,
-        initial_step_rad: float = 0.1,
-        initial_step_scale: float = 0.01,
-        xatol: float = 1e-10,
-        fatol: float = 1e-12,
-        max_iterations: int = 20000,
-        max_restarts: int = 30,
-        restart_tolerance_mm: float = 1e-10,
-    ) -> None:
-        self.initial_step_mm = initial_step_mm
-        self.initial_step_rad = initial_step_rad
-        self.initial_step_scale = initial_step_scale
-        self.xatol = xatol
-        self.fatol = fatol
-        self.max_iterations = max_iterations
-        self.max_restarts = max_restarts
-        self.restart_tolerance_mm = restart_tolerance_mm
+    initial_step_mm: Annotated[float, Gt(0), Unit("mm"), Doc("simplex step of the translation")] = 10.0
+    initial_step_rad: Annotated[float, Gt(0), Unit("rad"), Doc("simplex step of the rotation")] = 0.1
+    initial_step_scale: Annotated[float, Gt(0), Doc("simplex step of the scale factor")] = 0.01
+    xatol: Annotated[float, Ge(0), Doc("Nelder–Mead parameter tolerance (mm, rad, scale)")] = 1e-10
+    fatol: Annotated[float, Ge(0), Unit("mm"), Doc("Nelder–Mead objective tolerance")] = 1e-12
+    max_iterations: Annotated[int, Ge(1), Doc("most Nelder–Mead iterations per run")] = 20000
+    max_restarts: Annotated[int, Ge(1), Doc("most Nelder–Mead runs")] = 30
+    restart_tolerance_mm: Annotated[float, Ge(0), Unit("mm"), Doc("least improvement that earns a restart")] = 1e-10
 
     def register(self, base: np.ndarray, target: np.ndarray) -> Similarity:
         check_registration_points(base, target)

@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from typing import Any, ClassVar
+from dataclasses import field
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, PREPROCESS, build
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 from sensorbot.spectra.preprocessing.despike import MedianFilter
 
 log = logging.getLogger(__name__)
@@ -133,6 +135,7 @@ def negative_area_fraction(corrected: np.ndarray) -> np.ndarray:
 
 
 @EXPERIMENT.register("background_benchmark")
+@declared
 class BackgroundBenchmark(Experiment):
     """Score background methods on synthetic spectra with known backgrounds and on real spectra."""
 
@@ -140,36 +143,24 @@ class BackgroundBenchmark(Experiment):
         "dataset": "dataset",
     }
 
-    def __init__(
-        self,
-        methods: list[str] = [*OURS, *PEERS],  # noqa: B006 - never mutated
-        fs_ratios: list[float] = [0.1, 1.0, 10.0, 100.0, 1000.0],  # noqa: B006
-        spectra_per_ratio: int = 20,
-        n_points: int = 1000,
-        start: float = 400.0,
-        stop: float = 1800.0,
-        noise: float = 1.0,
-        spikes: int = 3,
-        median_window: int = 5,
-        real_data: bool = True,
-        max_real: int = 60,
-    ) -> None:
-        self.methods = methods
-        self.fs_ratios = fs_ratios
-        self.spectra_per_ratio = spectra_per_ratio
-        self.n_points = n_points
-        self.start = start
-        self.stop = stop
-        self.noise = noise
-        self.spikes = spikes
-        self.median_window = median_window
-        self.real_data = real_data
-        self.max_real = max_real
-        unknown = [m for m in methods if m not in OURS and m not in PEERS]
+    methods: list[str] = field(default_factory=lambda: [*OURS, *PEERS])
+    fs_ratios: list[float] = field(default_factory=lambda: [0.1, 1.0, 10.0, 100.0, 1000.0])
+    spectra_per_ratio: Annotated[int, Ge(1)] = 20
+    n_points: Annotated[int, Ge(100), Unit("points")] = 1000
+    start: Annotated[float, Unit("cm⁻¹")] = 400.0
+    stop: Annotated[float, Unit("cm⁻¹"), Doc("> start")] = 1800.0
+    noise: Annotated[float, Ge(0), Doc("standard deviation of the added noise, counts")] = 1.0
+    spikes: Annotated[int, Ge(0), Doc("cosmic-ray spikes per spectrum")] = 3
+    median_window: Annotated[int, Ge(1), Unit("points")] = 5
+    real_data: bool = True
+    max_real: Annotated[int, Ge(0)] = 60
+
+    def check_relations(self) -> None:
+        unknown = [m for m in self.methods if m not in OURS and m not in PEERS]
         if unknown:
             raise ValueError(f"unknown method {unknown[0]!r}; choose from {', '.join([*OURS, *PEERS])}")
-        if spectra_per_ratio < 1 or n_points < 100 or not stop > start:
-            raise ValueError("need spectra_per_ratio >= 1, n_points >= 100 and start < stop (cm^-1)")
+        if not self.stop > self.start:
+            raise ValueError(f"stop ({self.stop} cm^-1) must be greater than start ({self.start} cm^-1)")
 
     def _runners(self) -> dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]]:
         runners = {}

@@ -32,6 +32,7 @@ from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.simulated_calibration import describe, frame_determination_counts, log_calibration_artifacts
 from sensorbot.kinematics.robot_model import robot_to_yaml
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import declared
 
 EXAMPLES = {
     "fixed_points_path": "microscribe_g2x_lab_fixed_points.csv",
@@ -47,6 +48,7 @@ def resolve(key: str, path: str | None) -> Path:
 
 
 @EXPERIMENT.register("calibration_real")
+@declared
 class CalibrationReal(Experiment):
     """Calibrate and register a robot from a lab's fixed-point and registration CSVs (seed §5.4)."""
 
@@ -56,9 +58,8 @@ class CalibrationReal(Experiment):
         "registration": "registration",
     }
 
-    def __init__(self, fixed_points_path: str | None = None, registration_path: str | None = None) -> None:
-        self.fixed_points_path = fixed_points_path
-        self.registration_path = registration_path
+    fixed_points_path: str | None = None
+    registration_path: str | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         initial = ctx.build("robot_model", "robot").robot

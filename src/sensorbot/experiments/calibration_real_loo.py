@@ -22,6 +22,7 @@ from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.simulated_calibration import describe
 from sensorbot.kinematics.robot_model import robot_to_yaml
 from sensorbot.registry import EXPERIMENT, INPUT_PATH, ConfigError
+from sensorbot.registry.declare import declared
 
 EXAMPLE = "microscribe_g2x_fixed_points.csv"
 
@@ -34,6 +35,7 @@ def resolve_data(path: str | None) -> Path:
 
 
 @EXPERIMENT.register("calibration_real_loo")
+@declared
 class CalibrationRealLOO(Experiment):
     """Leave-one-fixed-point-out calibration of recorded joint configurations (seed §5.6.5)."""
 
@@ -42,9 +44,8 @@ class CalibrationRealLOO(Experiment):
         "calibration": "calibration",
     }
 
-    def __init__(self, data_path: INPUT_PATH | None = None, scatter_point: str | None = None) -> None:
-        self.data_path = data_path
-        self.scatter_point = scatter_point
+    data_path: INPUT_PATH | None = None
+    scatter_point: str | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         initial = ctx.build("robot_model", "robot").robot

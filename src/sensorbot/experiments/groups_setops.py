@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.groups import OPERATIONS, Group, groups_from_labels, load_groups, save_groups
 from sensorbot.spectra.readers.base import resolve_path
 
@@ -26,6 +27,7 @@ def _metric_name(name: str) -> str:
 
 
 @EXPERIMENT.register("groups_setops")
+@declared
 class GroupsSetops(Experiment):
     """Apply ``operations`` to groups from ``group_file`` (or the dataset's labels); save the result."""
 
@@ -34,24 +36,19 @@ class GroupsSetops(Experiment):
     }
     rerun_isolated = ("task.save_to",)
 
-    def __init__(
-        self,
-        operations: list[dict[str, Any]] | None = None,
-        group_file: str | None = None,
-        commit: bool = True,
-        save_to: str | None = None,
-    ) -> None:
-        for i, op in enumerate(operations or []):
+    operations: list[dict[str, Any]] | None = None
+    group_file: str | None = None
+    commit: bool = True
+    save_to: str | None = None
+
+    def check_relations(self) -> None:
+        for i, op in enumerate(self.operations or []):
             missing = {"op", "a", "b"} - set(op)
             if missing or op.get("op") not in OPERATIONS:
                 raise ValueError(f"operations[{i}]: needs op (one of {sorted(OPERATIONS)}), a, b; got {op!r}")
             unknown = set(op) - {"op", "a", "b", "name", "notes", "range"}
             if unknown:
                 raise ValueError(f"operations[{i}]: unknown keys {sorted(unknown)}")
-        self.operations = operations or []
-        self.group_file = group_file
-        self.commit = commit
-        self.save_to = save_to
 
     def _groups(self, ctx: RunContext) -> list[Group]:
         if self.group_file:
@@ -68,7 +65,7 @@ class GroupsSetops(Experiment):
         groups = {g.name: g for g in self._groups(ctx)}
         previews = []
         metrics: dict[str, float] = {}
-        for i, op in enumerate(self.operations):
+        for i, op in enumerate(self.operations or []):
             for key in ("a", "b"):
                 if op[key] not in groups:
                     raise ConfigError(f"task.operations[{i}].{key}: no group {op[key]!r}; groups: {', '.join(groups)}")
@@ -92,4 +89,4 @@ class GroupsSetops(Experiment):
         ctx.log_artifact(path)
         if self.save_to and self.commit:
             save_groups(groups.values(), resolve_path(self.save_to, "save_to", must_exist=False))
-        return {"n_groups": float(len(groups)), "n_operations": float(len(self.operations)), **metrics}
+        return {"n_groups": float(len(groups)), "n_operations": float(len(self.operations or [])), **metrics}

@@ -28,14 +28,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.experiments.guidance_common import emulated_driver, registration_component, spectral_model
-from sensorbot.guidance.live_view import LiveViewSettings, live_view_metrics, open_live_view, show_scene
-from sensorbot.guidance.openigtlink import DEFAULT_MAX_BODY_BYTES, IgtlServer, MarkerPublisher
+from sensorbot.experiments.guidance_common import GuidanceRig, emulated_driver, registration_component, spectral_model
+from sensorbot.guidance.live_view import live_view_metrics, open_live_view, show_scene
+from sensorbot.guidance.openigtlink import IgtlServer, MarkerPublisher
 from sensorbot.guidance.phantom import Phantom, plan_targets
 from sensorbot.guidance.rig import move_tracking, nearest_ik, pose_from_node
 from sensorbot.guidance.scan_session import (
@@ -46,13 +46,14 @@ from sensorbot.guidance.scan_session import (
 )
 from sensorbot.guidance.tracking import ProbeTracker
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.checks import check_model_file, check_port
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 
 log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("guidance_phantom")
-class GuidancePhantom(Experiment):
+@declared
+class GuidancePhantom(GuidanceRig, Experiment):
     """Automated emulated phantom scan; see the module docstring for the steps and parameters."""
 
     nodes: ClassVar[dict[str, str]] = {
@@ -69,49 +70,12 @@ class GuidancePhantom(Experiment):
         "task.registration": "registration",
     }
 
-    def __init__(
-        self,
-        model_uri: str | None = None,
-        train: dict[str, Any] | None = None,
-        serve: dict[str, Any] | None = None,
-        axis_cm1: list[float] | None = None,
-        image_in_base: dict[str, Any] | None = None,
-        ee_t_rp: list[list[float]] | None = None,
-        registration: dict[str, Any] | None = None,
-        plan: dict[str, Any] | None = None,
-        velocity_limits: list[float] | None = None,
-        settle_s: float = 0.05,
-        still_tolerance_mm: float = 0.2,
-        touch_noise_mm: float = 0.1,
-        material_tolerance_mm: float = 0.5,
-        min_signal_counts: float = 200.0,
-        igtl_port: int = 0,
-        ar: dict[str, Any] | None = None,
-        ik_restarts: int = 8,
-        live_view: dict[str, Any] | None = None,
-        igtl_max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,
-    ) -> None:
-        check_port("igtl_port", igtl_port)
-        check_model_file("model_uri", model_uri)
-        self.model_uri = model_uri
-        self.train = train or {"water": ["FW", "ref"]}
-        self.serve = serve or {"water": ["SW"]}
-        self.axis_cm1 = axis_cm1 or [210.0, 3190.0, 4.0]
-        self.image_in_base = image_in_base
-        self.ee_t_rp = ee_t_rp
-        self.registration = registration or {"name": "fiducial"}
-        self.plan = plan
-        self.velocity_limits = velocity_limits
-        self.settle_s = settle_s
-        self.still_tolerance_mm = still_tolerance_mm
-        self.touch_noise_mm = touch_noise_mm
-        self.material_tolerance_mm = material_tolerance_mm
-        self.min_signal_counts = min_signal_counts
-        self.igtl_port = igtl_port
-        self.ar = ar
-        self.ik_restarts = ik_restarts
-        self.live_view = LiveViewSettings.from_node(live_view)
-        self.igtl_max_body_bytes = igtl_max_body_bytes
+    plan: dict[str, Any] | None = None
+    velocity_limits: list[float] | None = None
+    settle_s: Annotated[float, Ge(0), Unit("s"), Doc("time at the target before it counts as reached")] = 0.05
+    touch_noise_mm: Annotated[float, Ge(0), Unit("mm"), Doc("localisation error of each fiducial touch")] = 0.1
+    ar: dict[str, Any] | None = None
+    ik_restarts: Annotated[int, Ge(0), Doc("random starts of the inverse kinematics")] = 8
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         from sensorbot.devices.emulator import EmulatorProcess
@@ -135,15 +99,17 @@ class GuidancePhantom(Experiment):
         rng = ctx.rng(11)
 
         data = ctx.build("dataset").load()
-        served = data.subset(data.where(**self.serve))
+        served = data.subset(data.where(**self.serve_filter))
         missing = sorted(set(phantom.materials) - set(served.labels))
         if missing:
-            raise ConfigError(f"phantom materials {missing} have no spectra among the served ones ({self.serve})")
+            raise ConfigError(
+                f"phantom materials {missing} have no spectra among the served ones ({self.serve_filter})"
+            )
         library = write_library(
             ctx.artifact_path("session/served_library.npz"), served.wavenumbers, served.intensities, served.labels
         )
         classify = SpectrumClassifier(
-            spectral_model(ctx, data, self.model_uri, self.train, self.axis_cm1), self.min_signal_counts
+            spectral_model(ctx, data, self.model_uri, self.train_filter, self.model_axis_cm1), self.min_signal_counts
         )
 
         recorder = SessionRecorder(ctx.artifact_path("session/.keep").parent)
@@ -157,7 +123,7 @@ class GuidancePhantom(Experiment):
             EmulatorProcess("aesop", params=aesop_params) as aesop_emu,
             EmulatorProcess("verax", params=verax_params) as verax_emu,
             IgtlServer(port=self.igtl_port, max_body_bytes=self.igtl_max_body_bytes) as server,
-            open_live_view(self.live_view, "guidance_phantom") as live,
+            open_live_view(self.live_view_settings, "guidance_phantom") as live,
         ):
             robot = emulated_driver(ctx, "devices.robot", aesop_emu.url)
             spectrometer = emulated_driver(ctx, "devices.spectrometer", verax_emu.url)
@@ -199,7 +165,7 @@ class GuidancePhantom(Experiment):
             readings, moving_s = readings + n, moving_s + s
             _, q_now = robot.joints()
             touched.append(model_probe.positions(q_now[None])[0])
-        fit = registration_component(ctx, self.registration).fit(np.array(touched), phantom.fiducials_mm)
+        fit = registration_component(ctx, self.registration_node).fit(np.array(touched), phantom.fiducials_mm)
         tracker.s_t_b = fit.matrix
         # --- scan ------------------------------------------------------------------------------------
         spectrometer.laser(True)
@@ -311,7 +277,7 @@ class GuidancePhantom(Experiment):
         # The emulated room holds the tools the tracker is told about; the scripted scene puts the
         # tracker nearer the phantom than a Polaris' characterized volume, which is not studied here.
         world = [{"name": t.name, "rom": t.rom_path} for t in loaded] or [{"handle": 1, "name": "port01"}]
-        registration = registration_component(ctx, self.registration)
+        registration = registration_component(ctx, self.registration_node)
         with EmulatorProcess("polaris", params={"tools": world, "volume_mm": None}) as emu:
             polaris = emulated_driver(ctx, "devices.tracker", emu.url)
             polaris.connect()

@@ -16,7 +16,7 @@ import dataclasses
 import logging
 import time
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 
@@ -24,11 +24,13 @@ from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.guidance.live_view import LiveViewSettings, live_view_metrics, open_live_view, show_scene
 from sensorbot.guidance.replay_control import ReplayControl, checked_speed
 from sensorbot.registry import EXPERIMENT, ROBOT_MODEL, ConfigError, build
+from sensorbot.registry.declare import Doc, Gt, declared
 
 log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("guidance_replay")
+@declared
 class GuidanceReplay(Experiment):
     """Replay ``session`` (a folder) or the ``session`` artifacts of MLflow run ``run_id``.
 
@@ -38,28 +40,26 @@ class GuidanceReplay(Experiment):
 
     nodes: ClassVar[dict[str, str]] = {}
 
-    def __init__(
-        self,
-        session: str | None = None,
-        run_id: str | None = None,
-        igtl_port: int | None = None,
-        speed: float | None = None,
-        step: bool = False,
-        live_view: dict[str, Any] | None = None,
-    ) -> None:
-        if (session is None) == (run_id is None):
+    session: str | None = None
+    run_id: str | None = None
+    igtl_port: int | None = None
+    speed: Annotated[float, Gt(0), Doc("x the recorded pace; null: as fast as possible")] | None = None
+    step: bool = False
+    live_view: dict[str, Any] | None = None
+
+    def check_relations(self) -> None:
+        if (self.session is None) == (self.run_id is None):
             raise ValueError(
                 "set exactly one of task.session=<the session/ folder of a guidance_phantom or guidance_session "
                 "run> or task.run_id=<its MLflow run id>"
             )
-        self.session = session
-        self.run_id = run_id
-        self.igtl_port = igtl_port
-        self.speed = checked_speed(speed, "task.speed")
-        self.step = step
-        self.live_view = LiveViewSettings.from_node(live_view)
-        if step and not self.live_view.enabled:
+        checked_speed(self.speed, "task.speed")
+        if self.step and not self.live_view_settings.enabled:
             raise ConfigError("task.step: a step-by-step replay is driven from the live view; set task.live_view.port")
+
+    @property
+    def live_view_settings(self) -> LiveViewSettings:
+        return LiveViewSettings.from_node(self.live_view)
 
     def _folder(self, ctx: RunContext) -> Path:
         if self.session is not None:
@@ -109,9 +109,9 @@ class GuidanceReplay(Experiment):
         classify = SpectrumClassifier(model, float(header["min_signal_counts"]))
         wavenumbers = np.asarray(header["wavenumbers_cm1"], dtype=float)
         server = IgtlServer(port=self.igtl_port).start() if self.igtl_port is not None else None
-        control = ReplayControl(self.speed, paused=self.step)
+        control = ReplayControl(checked_speed(self.speed, "task.speed"), paused=self.step)
         try:
-            with open_live_view(self.live_view, f"replay of {folder}", on_control=control.command) as live:
+            with open_live_view(self.live_view_settings, f"replay of {folder}", on_control=control.command) as live:
                 pipeline = ScanPipeline(tracker, classify, recorder=None, server=server, live=live)
                 phantom = Phantom.from_node(header["phantom"]) if header.get("phantom") else None
                 show_scene(live, pipeline.markers, getattr(model, "classes", ()), phantom, header.get("fiducials_mm"))

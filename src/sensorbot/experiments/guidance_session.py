@@ -27,18 +27,18 @@ import logging
 import queue
 import threading
 import time
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
-from sensorbot.experiments.guidance_common import emulated_driver, registration_component, spectral_model
-from sensorbot.guidance.live_view import LiveViewSettings, live_view_metrics, open_live_view, show_scene
-from sensorbot.guidance.openigtlink import DEFAULT_MAX_BODY_BYTES
+from sensorbot.experiments.guidance_common import GuidanceRig, emulated_driver, registration_component, spectral_model
+from sensorbot.guidance.live_view import live_view_metrics, open_live_view, show_scene
 from sensorbot.guidance.rig import pose_from_node
 from sensorbot.guidance.scan_session import latency_metrics
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.checks import check_faults, check_model_file, check_points_mm, check_port
+from sensorbot.registry.checks import check_faults, check_points_mm
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,8 @@ class ArmReader:
 
 
 @EXPERIMENT.register("guidance_session")
-class GuidanceSession(Experiment):
+@declared
+class GuidanceSession(GuidanceRig, Experiment):
     """Scripted hand-held session; see the module docstring."""
 
     nodes: ClassVar[dict[str, str]] = {
@@ -103,59 +104,22 @@ class GuidanceSession(Experiment):
         "task.registration": "registration",
     }
 
-    def __init__(
-        self,
-        model_uri: str | None = None,
-        train: dict[str, Any] | None = None,
-        serve: dict[str, Any] | None = None,
-        axis_cm1: list[float] | None = None,
-        image_in_base: dict[str, Any] | None = None,
-        ee_t_rp: list[list[float]] | None = None,
-        registration: dict[str, Any] | None = None,
-        targets_mm: list[list[float]] | None = None,
-        trigger: Literal["pedal", "scripted"] = "pedal",
-        move_s: float = 0.4,
-        rest_s: float = 0.5,
-        acquisition_s: float = 0.15,
-        still_tolerance_mm: float = 0.5,
-        stale_after_s: float = 0.5,
-        stream_rate_hz: float = 200.0,
-        material_tolerance_mm: float = 0.5,
-        min_signal_counts: float = 200.0,
-        igtl_port: int = 0,
-        arm_faults: list[dict[str, Any]] | None = None,
-        live_view: dict[str, Any] | None = None,
-        igtl_max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,
-    ) -> None:
-        check_port("igtl_port", igtl_port)
-        check_model_file("model_uri", model_uri)
-        check_faults("arm_faults", arm_faults)
-        check_points_mm("targets_mm", targets_mm)
-        if trigger not in ("pedal", "scripted"):
-            raise ValueError(f"trigger must be 'pedal' or 'scripted', got {trigger!r}")
-        if acquisition_s >= rest_s:
-            raise ValueError(f"acquisition_s ({acquisition_s}) must be shorter than rest_s ({rest_s})")
-        self.model_uri = model_uri
-        self.train = train or {"water": ["FW", "ref"]}
-        self.serve = serve or {"water": ["SW"]}
-        self.axis_cm1 = axis_cm1 or [210.0, 3190.0, 4.0]
-        self.image_in_base = image_in_base
-        self.ee_t_rp = ee_t_rp
-        self.registration = registration or {"name": "fiducial"}
-        self.targets_mm = targets_mm
-        self.trigger = trigger
-        self.move_s = move_s
-        self.rest_s = rest_s
-        self.acquisition_s = acquisition_s
-        self.still_tolerance_mm = still_tolerance_mm
-        self.stale_after_s = stale_after_s
-        self.stream_rate_hz = stream_rate_hz
-        self.material_tolerance_mm = material_tolerance_mm
-        self.min_signal_counts = min_signal_counts
-        self.igtl_port = igtl_port
-        self.arm_faults = arm_faults or []
-        self.live_view = LiveViewSettings.from_node(live_view)
-        self.igtl_max_body_bytes = igtl_max_body_bytes
+    targets_mm: list[list[float]] | None = None
+    trigger: Literal["pedal", "scripted"] = "pedal"
+    move_s: Annotated[float, Gt(0), Unit("s"), Doc("scripted move between touches")] = 0.4
+    rest_s: Annotated[float, Gt(0), Unit("s"), Doc("scripted rest at a touch")] = 0.5
+    acquisition_s: Annotated[float, Gt(0), Unit("s"), Doc("integration of one spectrum, < rest_s")] = 0.15
+    still_tolerance_mm: Annotated[float, Ge(0), Unit("mm"), Doc("tip motion during an acquisition")] = 0.5
+    stale_after_s: Annotated[float, Gt(0), Unit("s"), Doc("a silent arm is reported after")] = 0.5
+    stream_rate_hz: Annotated[float, Gt(0), Unit("Hz"), Doc("the emulated arm's stream")] = 200.0
+    arm_faults: list[dict[str, Any]] | None = None
+
+    def check_relations(self) -> None:
+        super().check_relations()
+        check_faults("arm_faults", self.arm_faults)
+        check_points_mm("targets_mm", self.targets_mm)
+        if self.acquisition_s >= self.rest_s:
+            raise ValueError(f"acquisition_s ({self.acquisition_s}) must be shorter than rest_s ({self.rest_s})")
 
     def _script(self, world_probe: Any, points_base: np.ndarray, rng: np.random.Generator) -> tuple[list, np.ndarray]:
         """Arm waypoints resting on each point (pedal pressed mid-rest) and the rest-centre times."""
@@ -209,12 +173,12 @@ class GuidanceSession(Experiment):
         n_fiducials = len(phantom.fiducials_mm)
 
         data = ctx.build("dataset").load()
-        served = data.subset(data.where(**self.serve))
+        served = data.subset(data.where(**self.serve_filter))
         library = write_library(
             ctx.artifact_path("session/served_library.npz"), served.wavenumbers, served.intensities, served.labels
         )
         classify = SpectrumClassifier(
-            spectral_model(ctx, data, self.model_uri, self.train, self.axis_cm1), self.min_signal_counts
+            spectral_model(ctx, data, self.model_uri, self.train_filter, self.model_axis_cm1), self.min_signal_counts
         )
         recorder = SessionRecorder(ctx.artifact_path("session/.keep").parent)
         classify.model.save(ctx.artifact_path("session/model.skops"))
@@ -222,9 +186,9 @@ class GuidanceSession(Experiment):
         arm_params = {"waypoints": waypoints, "stream_rate_hz": self.stream_rate_hz}
         with (
             EmulatorProcess("verax", params={"library_npz": str(library), "seed": ctx.seed}) as verax_emu,
-            EmulatorProcess("microscribe", params=arm_params, faults=self.arm_faults, seed=ctx.seed) as arm_emu,
+            EmulatorProcess("microscribe", params=arm_params, faults=self.arm_faults or [], seed=ctx.seed) as arm_emu,
             IgtlServer(port=self.igtl_port, max_body_bytes=self.igtl_max_body_bytes) as server,
-            open_live_view(self.live_view, "guidance_session", self.stale_after_s) as live,
+            open_live_view(self.live_view_settings, "guidance_session", self.stale_after_s) as live,
         ):
             arm = emulated_driver(ctx, "devices.arm", arm_emu.url)
             spectrometer = emulated_driver(ctx, "devices.spectrometer", verax_emu.url)
@@ -294,7 +258,7 @@ class GuidanceSession(Experiment):
                     if len(touched_base) < n_fiducials:
                         touched_base.append(model_probe.positions(sample.joints_rad[None])[0])
                         if len(touched_base) == n_fiducials:
-                            registration = registration_component(ctx, self.registration)
+                            registration = registration_component(ctx, self.registration_node)
                             fit = registration.fit(np.array(touched_base), phantom.fiducials_mm)
                             pipeline.tracker.s_t_b = fit.matrix
                             recorder.header(self._header(ctx, fit, model_probe, wavenumbers))

@@ -13,6 +13,7 @@ matched lines and their residuals, and of the intensity correction curves.
 from __future__ import annotations
 
 import logging
+from dataclasses import field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -20,6 +21,7 @@ import pandas as pd
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.instrument.instruments import GroupCalibration, calibrate_groups, store
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
 from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings
@@ -29,30 +31,20 @@ log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("instrument_calibration")
+@declared
 class InstrumentCalibration(Experiment):
     """Wavenumber (Neon + silicon) and intensity (NIST SRM) calibration of every instrument group."""
 
     nodes: ClassVar[dict[str, str]] = {"dataset": "dataset"}
 
-    def __init__(
-        self,
-        group_by: list[str] = ["instrument", "OP"],  # noqa: B006 - never mutated
-        neon: dict[str, Any] | None = None,
-        silicon: dict[str, Any] | None = None,
-        srm: dict[str, Any] | None = None,
-        wavenumber: WavenumberSettings | None = None,
-        intensity: IntensitySettings | None = None,
-        share_wavenumber: bool = True,
-        store: str | None = None,
-    ) -> None:
-        self.group_by = group_by
-        self.neon = neon
-        self.silicon = silicon
-        self.srm = srm
-        self.wavenumber = wavenumber or WavenumberSettings()
-        self.intensity = intensity or IntensitySettings()
-        self.share_wavenumber = share_wavenumber
-        self.store = store
+    group_by: list[str] = field(default_factory=lambda: ["instrument", "OP"])
+    neon: dict[str, Any] | None = None
+    silicon: dict[str, Any] | None = None
+    srm: dict[str, Any] | None = None
+    wavenumber: WavenumberSettings | None = None
+    intensity: IntensitySettings | None = None
+    share_wavenumber: bool = True
+    store: str | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         dataset = ctx.build("dataset")
@@ -65,8 +57,8 @@ class InstrumentCalibration(Experiment):
             self.neon,
             self.silicon,
             self.srm,
-            self.wavenumber,
-            self.intensity,
+            self.wavenumber or WavenumberSettings(),
+            self.intensity or IntensitySettings(),
             self.share_wavenumber,
         )
         if not groups:

@@ -9,16 +9,18 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.library import SpectralLibrary
 
 log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("library_import")
+@declared
 class LibraryImport(Experiment):
     """Import ``dataset`` into the library at ``url`` (SQLAlchemy URL or SQLite path; default runs/library.db)."""
 
@@ -27,15 +29,10 @@ class LibraryImport(Experiment):
     }
     rerun_isolated = ("task.url",)
 
-    def __init__(
-        self, url: str | None = None, on_duplicate: str = "skip", note: str | None = None, raw_axes: bool = True
-    ) -> None:
-        if on_duplicate not in ("skip", "error"):
-            raise ValueError(f"on_duplicate must be 'skip' or 'error', got {on_duplicate!r}")
-        self.url = url
-        self.on_duplicate = on_duplicate
-        self.note = note
-        self.raw_axes = raw_axes
+    url: str | None = None
+    on_duplicate: Literal["skip", "error"] = "skip"
+    note: str | None = None
+    raw_axes: bool = True
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         dataset = ctx.build("dataset")

@@ -8,16 +8,18 @@ source files, or (``copy_to``) of local two-column copies written by the query, 
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.export import export_wide, write_spectrum_files
 from sensorbot.spectra.groups import Group, save_groups
 from sensorbot.spectra.readers.base import resolve_path
 
 
 @EXPERIMENT.register("library_query")
+@declared
 class LibraryQuery(Experiment):
     """Load ``dataset`` (a library query), export it as ``export`` (tsv, csv or none), save ``group`` if named.
 
@@ -29,12 +31,9 @@ class LibraryQuery(Experiment):
         "dataset": "dataset",
     }
 
-    def __init__(self, export: str = "tsv", group: str | None = None, copy_to: str | None = None) -> None:
-        if export not in ("tsv", "csv", "none"):
-            raise ValueError(f"export must be 'tsv', 'csv' or 'none', got {export!r}")
-        self.export = export
-        self.group = group
-        self.copy_to = copy_to
+    export: Literal["tsv", "csv", "none"] = "tsv"
+    group: str | None = None
+    copy_to: str | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         data = ctx.build("dataset").load()

@@ -10,7 +10,7 @@ Table 5.3 on its two printed configurations.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from sensorbot.calibration.simulation import configurations_reaching
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.kinematics.dh import Link, link_transforms
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import Ge, Unit, declared
 
 # Seed §5.3.4.1: the two printed configurations (rad) and Tables 5.1 (calibrated, m) and 5.3 (m).
 SEED_CONFIGURATIONS = [
@@ -31,6 +32,7 @@ SEED_TABLE_5_3 = {"true": [-0.7370, 0.7054, 1.4294], "calibrated": [-0.7547, 0.6
 
 
 @EXPERIMENT.register("point_contact_demo")
+@declared
 class PointContactDemo(Experiment):
     """Reproduce seed Tables 5.1–5.3 with ``point_contact_bh`` (mm and rad)."""
 
@@ -39,28 +41,27 @@ class PointContactDemo(Experiment):
         "calibration": "calibration",
     }
 
-    def __init__(
-        self,
-        loop_closing: dict[str, float] | None = None,
-        n_configurations: int = 30,
-        initial_length_error_mm: float = 30.0,
-        initial_angle_error_rad: float = 0.03,
-        min_separation_mm: float = 10.0,
-    ) -> None:
-        self.loop_closing = loop_closing or {"alpha": 3.6, "a": 737.0, "theta": 0.0, "d": 1594.0}
-        if sorted(self.loop_closing) != sorted(LOOP_KEYS):
+    loop_closing: dict[str, float] | None = None
+    n_configurations: Annotated[int, Ge(1)] = 30
+    initial_length_error_mm: Annotated[float, Ge(0), Unit("mm")] = 30.0
+    initial_angle_error_rad: Annotated[float, Ge(0), Unit("rad")] = 0.03
+    min_separation_mm: Annotated[float, Ge(0), Unit("mm")] = 10.0
+
+    def check_relations(self) -> None:
+        if sorted(self.loop) != sorted(LOOP_KEYS):
             raise ValueError("loop_closing: needs exactly alpha, a, theta, d (mm, rad)")
-        self.n_configurations = n_configurations
-        self.initial_length_error_mm = initial_length_error_mm
-        self.initial_angle_error_rad = initial_angle_error_rad
-        self.min_separation_mm = min_separation_mm
+
+    @property
+    def loop(self) -> dict[str, float]:
+        """The loop-closing link (mm, rad); the seed's when ``loop_closing`` is null."""
+        return self.loop_closing or {"alpha": 3.6, "a": 737.0, "theta": 0.0, "d": 1594.0}
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         true = ctx.build("robot_model", "robot").robot
         calibrator = ctx.build("calibration")
         if not isinstance(calibrator, PointContactBH):
             raise ConfigError("calibration: point_contact_demo needs calibration=point_contact_bh")
-        loop = Link("fixed", *(float(self.loop_closing[k]) for k in LOOP_KEYS))
+        loop = Link("fixed", *(float(self.loop[k]) for k in LOOP_KEYS))
         closed_true = closed_loop_robot(true, loop)
         point = np.linalg.inv(link_transforms("standard", *loop.parameters))[:3, 3]
         rng = ctx.rng(0)
@@ -81,7 +82,7 @@ class PointContactDemo(Experiment):
 
         # Initial model: every calibrated parameter (robot and loop row) off by a uniform error.
         names = closed_true.parameter_names()
-        free = np.array([n not in calibrator.excluded for n in names])
+        free = np.array([n not in calibrator.held for n in names])
         lengths = closed_true.length_mask()
         half = np.where(lengths, self.initial_length_error_mm, self.initial_angle_error_rad)
         start = closed_true.parameters.ravel() + free * rng.uniform(-1, 1, len(names)) * half
@@ -122,7 +123,7 @@ class PointContactDemo(Experiment):
                 np.abs(seed_open_cal - SEED_TABLE_5_3["calibrated"]).max() * 1000
             ),
         }
-        ctx.log_text(_table_5_1(names, closed_true, start_closed, closed_cal, calibrator.excluded), "table_5_1.tsv")
+        ctx.log_text(_table_5_1(names, closed_true, start_closed, closed_cal, calibrator.held), "table_5_1.tsv")
         ctx.log_text(
             _positions_table(q[:2], closed_true.positions(q[:2]), closed_cal.positions(q[:2]), "closed"),
             "table_5_2.tsv",

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.preprocessing import Pipeline
 
@@ -25,6 +26,7 @@ log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("preprocess_only")
+@declared
 class PreprocessOnly(Experiment):
     """Preprocess the ``dataset`` with the ``preprocess`` pipeline; ``n_plot`` spectra go into the figure."""
 
@@ -33,10 +35,7 @@ class PreprocessOnly(Experiment):
         "preprocess": "pipeline",
     }
 
-    def __init__(self, n_plot: int = 4) -> None:
-        self.n_plot = n_plot
-        if n_plot < 0:
-            raise ValueError(f"n_plot must be >= 0, got {n_plot}")
+    n_plot: Annotated[int, Ge(0), Doc("spectra drawn before/after")] = 4
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         data: SpectralSet = ctx.build("dataset").load()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from sklearn.metrics import accuracy_score, balanced_accuracy_score
@@ -18,6 +18,7 @@ from sklearn.pipeline import Pipeline
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.reporting import log_leaks
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 from sensorbot.spectra.binning import resample
 from sensorbot.spectra.evaluation.leaks import DEFAULT_TOLERANCE, find_leaks, spectrum_ids
 
@@ -25,6 +26,7 @@ log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("raman_baseline")
+@declared
 class RamanBaseline(Experiment):
     """Train PCA + classifier on spectra matching ``train``, test on those matching ``test``.
 
@@ -43,25 +45,16 @@ class RamanBaseline(Experiment):
         "classifier": "classifier",
     }
 
-    def __init__(
-        self,
-        train: dict[str, list[str]],
-        test: dict[str, list[str]],
-        start: float = 200.0,
-        stop: float = 3400.0,
-        step: float = 2.0,
-        mode: str = "interpolate",
-        leaks: Literal["exclude", "keep"] = "exclude",
-        leak_tolerance: float = DEFAULT_TOLERANCE,
-    ) -> None:
-        self.train = train
-        self.test = test
-        self.start = start
-        self.stop = stop
-        self.step = step
-        self.mode = mode
-        self.leaks = leaks
-        self.leak_tolerance = leak_tolerance
+    train: dict[str, list[str]]
+    test: dict[str, list[str]]
+    start: Annotated[float, Unit("cm⁻¹")] = 200.0
+    stop: Annotated[float, Unit("cm⁻¹")] = 3400.0
+    step: Annotated[float, Gt(0), Unit("cm⁻¹")] = 2.0
+    mode: str = "interpolate"
+    leaks: Literal["exclude", "keep"] = "exclude"
+    leak_tolerance: Annotated[float, Ge(0), Doc("relative distance below which two spectra are copies")] = (
+        DEFAULT_TOLERANCE
+    )
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         data = ctx.build("dataset").load()

@@ -12,7 +12,7 @@ labels among the model's classes, also the accuracy.
 from __future__ import annotations
 
 import logging
-from typing import Any, ClassVar
+from typing import Annotated, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -20,6 +20,7 @@ import pandas as pd
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT
 from sensorbot.registry.checks import check_model_file
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.classification import Selection
 from sensorbot.spectra.model_bundle import SpectralModel
 from sensorbot.spectra.model_folder import load_spectral_model
@@ -33,32 +34,25 @@ def load_model(reference: str, tracking_uri: str | None, key: str = "task.model"
 
 
 @EXPERIMENT.register("raman_classify")
-class RamanClassify(Experiment):
+@declared
+class RamanClassify(Selection, Experiment):
     """Classify the selected spectra of the configured dataset with a trained model."""
 
     nodes: ClassVar[dict[str, str]] = {
         "dataset": "dataset",
     }
 
-    def __init__(
-        self,
-        model: str,
-        select: dict[str, Any] | None = None,
-        exclude: dict[str, Any] | None = None,
-        label_key: str | None = None,
-        relabel: dict[str, str] | None = None,
-        resample: dict[str, Any] | None = None,
-    ) -> None:
-        if not model:
+    model: Annotated[str, Doc("the model: MLflow URI, run id or .skops path")]
+
+    def check_relations(self) -> None:
+        if not self.model:
             raise ValueError("raman_classify: task.model must name a model (URI, run id or path)")
-        check_model_file("model", model)
-        self.model = model
-        self.selection = Selection(select or {}, exclude or {}, label_key, relabel or {}, resample)
+        check_model_file("model", self.model)
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         tracking_uri = ctx.tracking_uri
         model = load_model(self.model, tracking_uri)
-        data = self.selection.apply(ctx.build("dataset").load())
+        data = self.selected(ctx.build("dataset").load())
         out = model.predict(data.wavenumbers, data.intensities).frame()
         table = pd.concat([data.metadata.reset_index(drop=True), out.reset_index(drop=True)], axis=1)
         table.insert(0, "label", data.labels)

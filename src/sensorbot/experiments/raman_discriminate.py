@@ -11,7 +11,7 @@ from the spectra of the two groups, labelled with the group names).
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Annotated
 
 import numpy as np
 import pandas as pd
@@ -19,6 +19,7 @@ import pandas as pd
 from sensorbot.experiments.base import RunContext
 from sensorbot.experiments.raman_plots import RamanPlots, build_plots, prepare_inputs, render_plots
 from sensorbot.registry import EXPERIMENT
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 from sensorbot.spectra.discriminate import significant_peaks, two_groups
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.plots.base import GroupColors
@@ -27,6 +28,7 @@ log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("raman_discriminate")
+@declared
 class RamanDiscriminate(RamanPlots):
     """Discriminating regions and significant peaks of two groups (``discriminate.groups``).
 
@@ -34,24 +36,11 @@ class RamanDiscriminate(RamanPlots):
     ``region_tolerance_cm``: a peak whose centre is this close to a region counts as inside it (cm⁻¹).
     """
 
-    def __init__(
-        self,
-        select: dict[str, Any] | None = None,
-        exclude: dict[str, Any] | None = None,
-        label_key: str | None = None,
-        relabel: dict[str, str] | None = None,
-        resample: dict[str, Any] | None = None,
-        colors: dict[str, str] | None = None,
-        region_tolerance_cm: float = 0.0,
-    ) -> None:
-        super().__init__(select, exclude, label_key, relabel, resample, colors)
-        if region_tolerance_cm < 0:
-            raise ValueError(f"region_tolerance_cm must be ≥ 0 cm^-1, got {region_tolerance_cm}")
-        self.region_tolerance_cm = region_tolerance_cm
+    region_tolerance_cm: Annotated[float, Ge(0), Unit("cm⁻¹"), Doc("a peak this close to a region is inside it")] = 0.0
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         plots = build_plots(ctx)
-        data = self.selection().apply(ctx.build("dataset").load())
+        data = self.selected(ctx.build("dataset").load())
         analysis = ctx.build("analysis", key="discriminate")
         inputs, failures = prepare_inputs(ctx, data, self.colors)
         processed = inputs.spectra

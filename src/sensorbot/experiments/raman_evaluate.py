@@ -10,11 +10,12 @@ predictions with confidence (``predictions.tsv``), pie charts per group (Figure 
 from __future__ import annotations
 
 import logging
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.reporting import build_pipeline, component_title, log_evaluation, log_nested
 from sensorbot.registry import EXPERIMENT
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.classification import Selection, evaluate
 from sensorbot.spectra.evaluation.folds import Evaluator
 from sensorbot.spectra.evaluation.nested import NestedEvaluator
@@ -23,7 +24,8 @@ log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("raman_evaluate")
-class RamanEvaluate(Experiment):
+@declared
+class RamanEvaluate(Selection, Experiment):
     """Cross-validated classification of the selected spectra.
 
     ``select``/``exclude`` (metadata filters), ``label_key`` (class from a metadata field),
@@ -40,23 +42,13 @@ class RamanEvaluate(Experiment):
         "evaluator": "evaluator",
     }
 
-    def __init__(
-        self,
-        select: dict[str, Any] | None = None,
-        exclude: dict[str, Any] | None = None,
-        label_key: str | None = None,
-        relabel: dict[str, str] | None = None,
-        resample: dict[str, Any] | None = None,
-        fast: bool = True,
-    ) -> None:
-        self.selection = Selection(select or {}, exclude or {}, label_key, relabel or {}, resample)
-        self.fast = fast
+    fast: bool = True
 
     def evaluator(self, ctx: RunContext) -> Evaluator:
         return ctx.build("evaluator")
 
     def run(self, ctx: RunContext) -> dict[str, float]:
-        data = self.selection.apply(ctx.build("dataset").load())
+        data = self.selected(ctx.build("dataset").load())
         evaluator = self.evaluator(ctx)
         title = component_title(ctx)
         log.info("%s: %d spectra, classes %s, evaluator %s", title, len(data), data.classes, evaluator.kind)

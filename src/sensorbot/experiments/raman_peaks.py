@@ -9,7 +9,7 @@ figure per characterized spectrum and the figures of the ``plot`` node.
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Annotated
 
 import numpy as np
 import pandas as pd
@@ -18,12 +18,14 @@ from sensorbot.experiments.base import RunContext
 from sensorbot.experiments.raman_plots import RamanPlots, build_plots, prepare_inputs, render_plots, safe_stem
 from sensorbot.experiments.reporting import save_figure
 from sensorbot.registry import EXPERIMENT
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.plots.interpretation import FittedPeaksPlot
 
 log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("raman_peaks")
+@declared
 class RamanPeaks(RamanPlots):
     """Characterize the peaks of the selected spectra (``peaks`` node) and assign bands (``bands`` node).
 
@@ -31,24 +33,11 @@ class RamanPeaks(RamanPlots):
     this many fitted-peak figures.
     """
 
-    def __init__(
-        self,
-        select: dict[str, Any] | None = None,
-        exclude: dict[str, Any] | None = None,
-        label_key: str | None = None,
-        relabel: dict[str, str] | None = None,
-        resample: dict[str, Any] | None = None,
-        colors: dict[str, str] | None = None,
-        max_figures: int = 12,
-    ) -> None:
-        super().__init__(select, exclude, label_key, relabel, resample, colors)
-        if max_figures < 0:
-            raise ValueError(f"max_figures must be ≥ 0, got {max_figures}")
-        self.max_figures = max_figures
+    max_figures: Annotated[int, Ge(0), Doc("fitted-peak figures drawn at most")] = 12
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         plots = build_plots(ctx)
-        data = self.selection().apply(ctx.build("dataset").load())
+        data = self.selected(ctx.build("dataset").load())
         analysis = ctx.build("analysis", key="peaks")
         bands = ctx.build("analysis", key="bands")
         inputs, failures = prepare_inputs(ctx, data, self.colors)

@@ -32,6 +32,7 @@ from omegaconf import OmegaConf
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.reporting import build_pipeline, save_figure
 from sensorbot.registry import EXPERIMENT, ConfigError
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.classification import Selection, evaluate, preprocess_once
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped
@@ -151,7 +152,8 @@ def render_plots(ctx: RunContext, inputs: PlotInputs, plots: Mapping[str, Plot])
 
 
 @EXPERIMENT.register("raman_plots")
-class RamanPlots(Experiment):
+@declared
+class RamanPlots(Selection, Experiment):
     """Load, select and preprocess spectra, then draw the figures listed under ``plot``.
 
     ``select``/``exclude``/``label_key``/``relabel``/``resample`` choose spectra and labels as in the
@@ -171,28 +173,11 @@ class RamanPlots(Experiment):
         "plot": "plots",
     }
 
-    def __init__(
-        self,
-        select: dict[str, Any] | None = None,
-        exclude: dict[str, Any] | None = None,
-        label_key: str | None = None,
-        relabel: dict[str, str] | None = None,
-        resample: dict[str, Any] | None = None,
-        colors: dict[str, str] | None = None,
-    ) -> None:
-        self.select = select
-        self.exclude = exclude
-        self.label_key = label_key
-        self.relabel = relabel
-        self.resample = resample
-        self.colors = colors
-
-    def selection(self) -> Selection:
-        return Selection(self.select or {}, self.exclude or {}, self.label_key, self.relabel or {}, self.resample)
+    colors: dict[str, str] | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         plots = build_plots(ctx)
-        data = self.selection().apply(ctx.build("dataset").load())
+        data = self.selected(ctx.build("dataset").load())
         inputs, failures = prepare_inputs(ctx, data, self.colors)
         manifest = render_plots(ctx, inputs, plots)
         return {

@@ -18,6 +18,7 @@ from sklearn.metrics import accuracy_score, balanced_accuracy_score
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.reporting import build_pipeline, component_title, log_leaks
 from sensorbot.registry import EXPERIMENT, ConfigError, to_plain
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.classification import Selection
 from sensorbot.spectra.evaluation.leaks import find_leaks, spectrum_ids
 from sensorbot.spectra.model_bundle import PYFUNC_CODE, fit_spectral_model
@@ -26,7 +27,8 @@ log = logging.getLogger(__name__)
 
 
 @EXPERIMENT.register("raman_train")
-class RamanTrain(Experiment):
+@declared
+class RamanTrain(Selection, Experiment):
     """Train on the selected spectra matching ``train`` (all if null); optionally test on ``test``.
 
     ``train``/``test`` are metadata filters like ``{water: [FW, ref]}`` and must not overlap;
@@ -41,24 +43,12 @@ class RamanTrain(Experiment):
         "classifier": "classifier",
     }
 
-    def __init__(
-        self,
-        train: dict[str, Any] | None = None,
-        test: dict[str, Any] | None = None,
-        select: dict[str, Any] | None = None,
-        exclude: dict[str, Any] | None = None,
-        label_key: str | None = None,
-        relabel: dict[str, str] | None = None,
-        resample: dict[str, Any] | None = None,
-        model_name: str = "model",
-    ) -> None:
-        self.train = train or {}
-        self.test = test or {}
-        self.selection = Selection(select or {}, exclude or {}, label_key, relabel or {}, resample)
-        self.model_name = model_name
+    train: dict[str, Any] | None = None
+    test: dict[str, Any] | None = None
+    model_name: str = "model"
 
     def run(self, ctx: RunContext) -> dict[str, float]:
-        data = self.selection.apply(ctx.build("dataset").load())
+        data = self.selected(ctx.build("dataset").load())
         try:
             train_mask = data.where(**self.train) if self.train else np.ones(len(data), dtype=bool)
             test_mask = data.where(**self.test) if self.test else np.zeros(len(data), dtype=bool)

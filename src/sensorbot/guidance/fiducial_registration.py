@@ -22,13 +22,14 @@ and the RMS residual.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from sensorbot.registry import REGISTRATION
+from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 
 Method = Literal["closed_form", "lm"]
 
@@ -160,6 +161,7 @@ def leave_one_out_errors_mm(fit: FiducialFit, method: Method = "closed_form", sc
 
 
 @REGISTRATION.register("fiducial")
+@declared
 class FiducialRegistration:
     """Paired-point registration with FRE/TRE reporting and leave-one-out outlier rejection.
 
@@ -168,21 +170,11 @@ class FiducialRegistration:
     when a fiducial is excluded; at most ``max_outliers`` are, and never below 4 fiducials kept.
     """
 
-    def __init__(
-        self,
-        method: Method = "closed_form",
-        scale: bool = False,
-        outlier_factor: float = 4.0,
-        outlier_min_mm: float = 2.0,
-        max_outliers: int = 1,
-    ) -> None:
-        if outlier_factor <= 1:
-            raise ValueError(f"outlier_factor must be > 1, got {outlier_factor}")
-        self.method = method
-        self.scale = scale
-        self.outlier_factor = outlier_factor
-        self.outlier_min_mm = outlier_min_mm
-        self.max_outliers = max_outliers
+    method: Method = "closed_form"
+    scale: Annotated[bool, Doc("fit a similarity (isotropic scale) instead of a rigid transform")] = False
+    outlier_factor: Annotated[float, Gt(1), Doc("× the refit's RMS FRE a leave-one-out error must exceed")] = 4.0
+    outlier_min_mm: Annotated[float, Ge(0), Unit("mm"), Doc("least leave-one-out error that excludes a fiducial")] = 2.0
+    max_outliers: Annotated[int, Ge(0), Doc("most fiducials excluded")] = 1
 
     def fit(self, moving: np.ndarray, fixed: np.ndarray) -> FiducialFit:
         fit = fit_fiducials(moving, fixed, self.method, self.scale)

@@ -20,13 +20,15 @@ Revolute joints without ``limits`` turn a full 2π (−π…π); prismatic joint
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 
 from sensorbot.kinematics.dh import PARAMETER_FIELDS, DHRobot, Link, transform_from_spec
 from sensorbot.registry import INPUT_PATH, ROBOT_MODEL, ConfigError
+from sensorbot.registry.declare import Doc, declared
 
 JOINT_TYPES = ("revolute", "prismatic", "fixed")
 JOINT_KEYS = frozenset({"type", *PARAMETER_FIELDS, "limits"})
@@ -125,46 +127,53 @@ def robot_from_node(
 
 
 @ROBOT_MODEL.register("dh")
+@declared
 class DHRobotModel:
     """A serial robot given by a DH table in YAML (seed §2.3); ``.robot`` is the :class:`DHRobot`."""
 
-    def __init__(
-        self,
-        joints: list[dict[str, Any]],
-        units: dict[str, str] | None = None,
-        convention: str = "standard",
-        label: str = "robot",
-        base: dict[str, Any] | None = None,
-        tool: dict[str, Any] | None = None,
-        first_index: int = 1,
-    ) -> None:
-        self.joints = joints
-        self.units = units
-        self.convention = convention
-        self.label = label
-        self.base = base
-        self.tool = tool
-        self.first_index = first_index
-        self.robot = robot_from_node(convention, joints, units, base, tool, label, first_index)
+    joints: Annotated[list[dict[str, Any]], Doc("DH rows: type, alpha, a, theta, d (mm, rad), limits")]
+    units: Annotated[dict[str, str] | None, Doc("must be {length: mm, angle: rad}")] = None
+    convention: Literal["standard", "modified"] = "standard"
+    label: Annotated[str, Doc("the robot's name in reports")] = "robot"
+    base: Annotated[dict[str, Any] | None, Doc("base frame {xyz (mm), euler_zyz (rad)}")] = None
+    tool: Annotated[dict[str, Any] | None, Doc("tool frame {xyz (mm), euler_zyz (rad)}")] = None
+    first_index: Annotated[int, Doc("number of the first DH row in parameter names")] = 1
+
+    def check_relations(self) -> None:
+        self.robot  # noqa: B018 - builds (and so checks) the DH table on construction
+
+    @cached_property
+    def robot(self) -> DHRobot:
+        """The :class:`DHRobot` of the table (mm, rad), built once."""
+        return robot_from_node(
+            self.convention, self.joints, self.units, self.base, self.tool, self.label, self.first_index
+        )
 
 
 @ROBOT_MODEL.register("dh_file")
+@declared
 class DHRobotFile:
     """A DH robot read from a YAML file (e.g. a calibrated model logged by an experiment)."""
 
-    def __init__(self, path: INPUT_PATH) -> None:
+    path: INPUT_PATH
+
+    def check_relations(self) -> None:
+        self.robot  # noqa: B018 - reads (and so checks) the file on construction
+
+    @cached_property
+    def robot(self) -> DHRobot:
+        """The :class:`DHRobot` the file describes (mm, rad), read once."""
         import yaml
 
-        self.path = path
-        file = Path(path).expanduser()
+        file = Path(self.path).expanduser()
         if not file.is_file():
-            raise ConfigError(f"path: robot file {path!r} does not exist")
+            raise ConfigError(f"path: robot file {self.path!r} does not exist")
         node = yaml.safe_load(file.read_text())
         if not isinstance(node, Mapping) or node.get("name") != "dh":
-            raise ConfigError(f"{path}: expected a robot node with 'name: dh'")
+            raise ConfigError(f"{self.path}: expected a robot node with 'name: dh'")
         params = {k: v for k, v in node.items() if k != "name"}
         try:
-            self.robot = robot_from_node(
+            return robot_from_node(
                 params.get("convention", "standard"),
                 params.get("joints", []),
                 params.get("units"),
@@ -174,7 +183,7 @@ class DHRobotFile:
                 params.get("first_index", 1),
             )
         except ValueError as exc:
-            raise ConfigError(f"{path}: {exc}") from exc
+            raise ConfigError(f"{self.path}: {exc}") from exc
 
 
 def _spec(transform: np.ndarray) -> dict[str, list[float]] | None:

@@ -18,12 +18,12 @@ per fold instead. Spectra that fail preprocessing are dropped from the evaluatio
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from sensorbot.registry import ConfigError
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.binning import resample
 from sensorbot.spectra.evaluation.engine import CrossValidation, cross_validate
 from sensorbot.spectra.evaluation.folds import Evaluator, Fold
@@ -34,17 +34,18 @@ from sensorbot.spectra.preprocessing.pipeline import Pipeline
 log = logging.getLogger(__name__)
 
 
-@dataclass
+@declared
 class Selection:
-    """Which spectra and which labels an experiment uses (see the module docstring)."""
+    """Which spectra and which labels an experiment uses (see the module docstring): the parameters every
+    spectra experiment shares, declared once; an experiment inherits them."""
 
-    select: dict[str, Any] = field(default_factory=dict)
-    exclude: dict[str, Any] = field(default_factory=dict)
+    select: dict[str, Any] | None = None
+    exclude: dict[str, Any] | None = None
     label_key: str | None = None
-    relabel: dict[str, str] = field(default_factory=dict)
+    relabel: dict[str, str] | None = None
     resample: dict[str, Any] | None = None
 
-    def apply(self, data: SpectralSet, where: str = "task") -> SpectralSet:
+    def selected(self, data: SpectralSet, where: str = "task") -> SpectralSet:
         """The selected spectra with their (re)labels, on the common axis if ``resample`` is set."""
         if self.label_key:
             if self.label_key not in data.metadata.columns:

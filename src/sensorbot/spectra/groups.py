@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from sensorbot.registry import DATASET, READER, build
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import SpectralSet, Spectrum
 
 FORMAT_KEY = "sensorbot_group_file"
@@ -255,6 +256,7 @@ def load_groups(path: str | Path, check_files: bool = True) -> list[Group]:
 
 
 @DATASET.register("group_file")
+@declared
 class GroupFileDataset:
     """Spectra of the groups in a group file (labels = group names).
 
@@ -262,23 +264,18 @@ class GroupFileDataset:
     ``resample`` ``{start, stop, step, mode, coverage}`` (cm⁻¹; a group's range gives start/stop).
     """
 
-    def __init__(
-        self,
-        path: str,
-        groups: list[str] | None = None,
-        reader: str | dict[str, Any] = "auto",
-        resample: dict[str, Any] | None = None,
-    ) -> None:
+    path: str
+    groups: list[str] | None = None
+    reader: str | dict[str, Any] = "auto"
+    resample: dict[str, Any] | None = None
+
+    def check_relations(self) -> None:
         from sensorbot.spectra.readers.files import check_resample
 
         # The file is usually written by an earlier run (groups_setops), so it is looked for in load().
-        if not str(path).strip():
+        if not str(self.path).strip():
             raise ValueError("parameter 'path': give the group file")
-        check_resample({"start": 0, "stop": 1, **resample} if resample else None)
-        self.path = path
-        self.groups = groups
-        self.reader = reader
-        self.resample = resample
+        check_resample({"start": 0, "stop": 1, **self.resample} if self.resample else None)
 
     def load(self) -> SpectralSet:
         from sensorbot.spectra.readers.base import resolve_path, spectra_to_set

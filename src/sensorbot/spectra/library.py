@@ -26,7 +26,7 @@ import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import pandas as pd
@@ -51,6 +51,7 @@ from sqlalchemy import (
 from sqlalchemy.engine import Engine
 
 from sensorbot.registry import DATASET
+from sensorbot.registry.declare import Doc, Ge, declared
 from sensorbot.spectra.model import SpectralSet, Spectrum
 
 log = logging.getLogger(__name__)
@@ -498,6 +499,7 @@ class SpectralLibrary:
 
 
 @DATASET.register("library_query")
+@declared
 class LibraryQueryDataset:
     """Spectra from the spectral library matching ``where`` (``{key: value | [values] | {op: value}}``).
 
@@ -506,25 +508,19 @@ class LibraryQueryDataset:
     metadata field used as label (default the stored label).
     """
 
-    def __init__(
-        self,
-        url: str | None = None,
-        where: dict[str, Any] | None = None,
-        resample: dict[str, Any] | None = None,
-        label_by: str = "label",
-        limit: int | None = None,
-    ) -> None:
+    url: str | None = None
+    where: dict[str, Any] | None = None
+    resample: dict[str, Any] | None = None
+    label_by: str = "label"
+    limit: Annotated[int, Ge(1), Doc("at most this many spectra")] | None = None
+
+    def check_relations(self) -> None:
         from sensorbot.spectra.readers.files import check_resample
 
-        check_resample(resample)
-        for key, spec in (where or {}).items():
+        check_resample(self.resample)
+        for key, spec in (self.where or {}).items():
             if isinstance(spec, Mapping) and set(spec) - OPERATORS:
                 raise ValueError(f"parameter 'where.{key}': unknown operators {sorted(set(spec) - OPERATORS)}")
-        self.url = url
-        self.where = where
-        self.resample = resample
-        self.label_by = label_by
-        self.limit = limit
 
     def load(self) -> SpectralSet:
         url = resolve_url(self.url)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from functools import cache
+from functools import cache, cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,7 @@ from pydantic.dataclasses import dataclass as pydantic_dataclass
 from scipy.signal import medfilt, savgol_filter
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.instrument.wavenumber_calibration import StandardError, check_not_saturated
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 from sensorbot.spectra.readers.base import resolve_path
@@ -159,14 +160,21 @@ def calibrate_intensity(
 
 
 @PREPROCESS.register("intensity_calibration")
+@declared
 class IntensityCalibrationStep(PreprocessStep):
     """Multiply by an SRM correction curve from the ``instrument_calibration`` experiment
     (``<instrument>.intensity.json``); the axis is cropped to the curve's range. The axis must already be
     wavenumber-calibrated (``wavenumber_calibration`` before this step)."""
 
-    def __init__(self, file: str) -> None:
-        self.file = file
-        self.calibration_ = IntensityCalibration.load(resolve_path(file, "file"))
+    file: str
+
+    def check_relations(self) -> None:
+        self.calibration_  # noqa: B018 - loading the stored calibration is the check that it can be used
+
+    @cached_property
+    def calibration_(self) -> IntensityCalibration:
+        """The stored calibration ``file`` holds (read once)."""
+        return IntensityCalibration.load(resolve_path(self.file, "file"))
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,7 @@ from scipy.optimize import curve_fit
 from scipy.signal import find_peaks
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 from sensorbot.spectra.readers.base import resolve_path
 
@@ -311,14 +313,21 @@ def zero_on_silicon(
 
 
 @PREPROCESS.register("wavenumber_calibration")
+@declared
 class WavenumberCalibrationStep(PreprocessStep):
     """Replace the axis by its calibrated shift, from a calibration file of the ``instrument_calibration``
     experiment (``<group>.wavenumber.json``); intensities unchanged. All spectra of the batch must come
     from that instrument."""
 
-    def __init__(self, file: str) -> None:
-        self.file = file
-        self.calibration_ = WavenumberCalibration.load(resolve_path(file, "file"))
+    file: str
+
+    def check_relations(self) -> None:
+        self.calibration_  # noqa: B018 - loading the stored calibration is the check that it can be used
+
+    @cached_property
+    def calibration_(self) -> WavenumberCalibration:
+        """The stored calibration ``file`` holds (read once)."""
+        return WavenumberCalibration.load(resolve_path(self.file, "file"))
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from sensorbot.registry import DATASET, INPUT_PATH
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import SpectralSet, Spectrum
 from sensorbot.spectra.readers.base import resolve_path, spectra_to_set
 from sensorbot.spectra.readers.bwtek import BWTekReader
@@ -49,6 +50,7 @@ def material_of(sample: str) -> str:
 
 
 @DATASET.register("ramanchada2")
+@declared
 class Ramanchada2Dataset:
     """ramanchada2 spectra with their metadata; labels from metadata column ``label_by``.
 
@@ -60,32 +62,24 @@ class Ramanchada2Dataset:
     calibration before resampling (metadata ``wavenumber_calibrated``/``intensity_calibrated`` say which).
     """
 
-    def __init__(
-        self,
-        path: INPUT_PATH = "../shared/data/ramanchada2",
-        label_by: str = "material",
-        materials: list[str] | None = None,
-        instruments: list[str] | None = None,
-        resample: dict[str, Any] | None = None,
-        calibrated: str | None = None,
-        calibrated_intensity: bool = True,
-    ) -> None:
-        folder = resolve_path(path)
-        if calibrated is not None and not resolve_path(calibrated, "calibrated", must_exist=False).is_dir():
+    path: INPUT_PATH = "../shared/data/ramanchada2"
+    label_by: str = "material"
+    materials: list[str] | None = None
+    instruments: list[str] | None = None
+    resample: dict[str, Any] | None = None
+    calibrated: str | None = None
+    calibrated_intensity: bool = True
+
+    def check_relations(self) -> None:
+        folder = resolve_path(self.path)
+        if self.calibrated is not None and not resolve_path(self.calibrated, "calibrated", must_exist=False).is_dir():
             raise ValueError(
-                f"parameter 'calibrated': {calibrated!r} is not a folder of stored calibrations; run "
+                f"parameter 'calibrated': {self.calibrated!r} is not a folder of stored calibrations; run "
                 "experiment=instrument_calibration (task.store) first"
             )
         if not (folder / "metadata.csv").is_file():
-            raise ValueError(f"parameter 'path': {path!r} has no metadata.csv (looked in {folder})")
-        check_resample(resample)
-        self.path = path
-        self.label_by = label_by
-        self.materials = materials
-        self.instruments = instruments
-        self.resample = resample
-        self.calibrated = calibrated
-        self.calibrated_intensity = calibrated_intensity
+            raise ValueError(f"parameter 'path': {self.path!r} has no metadata.csv (looked in {folder})")
+        check_resample(self.resample)
 
     def table(self) -> pd.DataFrame:
         """``metadata.csv`` plus ``instrument`` (folder) and ``material``, filtered."""
