@@ -205,6 +205,7 @@ def nested_part(space: dict[str, Any] | None) -> None:
         evaluator["space"] = space
     feature = yaml.safe_load((REPO / "conf" / "feature" / "pca.yaml").read_text()) | experiment.get("feature", {})
     classifier = yaml.safe_load((REPO / "conf" / "classifier" / "lda.yaml").read_text())
+    from sensorbot.experiments.reporting import log_nested
     from sensorbot.spectra.classification import Selection
 
     data = build(
@@ -224,7 +225,9 @@ def nested_part(space: dict[str, Any] | None) -> None:
     )
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        metrics = nested.run(RunContext(cfg=OmegaConf.create(cfg), output_dir=Path(tmp)), data, "mouse colon")
+        metrics = log_nested(
+            RunContext(cfg=OmegaConf.create(cfg), output_dir=Path(tmp)), nested, data, "mouse colon", True
+        )
         seconds = time.perf_counter() - start
         chosen = (Path(tmp) / "nested" / "chosen_spread.tsv").read_text()
         best = (Path(tmp) / "nested" / "non_nested_best.txt").read_text().strip()
