@@ -113,7 +113,7 @@ def test_wavelet_level_dependent_hard_and_sure_rules(batch: tuple[np.ndarray, np
         shrunk.append(pywt.threshold(d, sigma * (0.3936 + 0.1829 * np.log2(n)), mode="hard"))
     np.testing.assert_allclose(out[0], pywt.waverec(shrunk, "sym8", mode="symmetric")[:n], atol=1e-9)
     # SURE threshold: brute-force the risk over candidate thresholds for one level (thselect 'rigrsure').
-    from sensorbot.spectra.preprocessing.wavelet import _sure_threshold
+    from sensorbot.spectra.preprocessing.wavelet_denoise import _sure_threshold
 
     d = np.random.default_rng(0).normal(size=200) + np.r_[np.zeros(190), np.full(10, 6.0)]
     cands = np.sort(np.abs(d))

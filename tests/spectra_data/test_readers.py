@@ -198,7 +198,7 @@ def test_spectral_set_numpy_and_pandas_round_trips():
 
 
 def test_auto_reader_recognises_a_wide_table(shared_data):
-    from sensorbot.spectra.readers.wide import WideTableReader
+    from sensorbot.spectra.readers.wide_table import WideTableReader
 
     path = shared_data / "rampp" / "Microplasbial MP variants FW.CSV"
     assert isinstance(sniff_reader(path), WideTableReader)

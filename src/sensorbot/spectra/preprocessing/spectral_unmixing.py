@@ -1,6 +1,6 @@
 """Multi-reference artifact removal and spectral unmixing as one convex problem (cvxpy), seed §3.5.3.
 
-Extends :mod:`~sensorbot.spectra.preprocessing.artifact` from one measured artifact to ``k``
+Extends :mod:`~sensorbot.spectra.preprocessing.artifact_removal` from one measured artifact to ``k``
 reference spectra ``A`` (artifacts of the optical path, or pure components of a mixture). Every
 spectrum ``y`` is fitted as ``y = Aᵀ w + V c + r`` by least squares, ``min ‖r‖²``, with
 
@@ -28,7 +28,7 @@ import numpy as np
 from sensorbot.registry import PREPROCESS
 from sensorbot.registry.declare import Ge, declared
 from sensorbot.spectra.preprocessing._polyfit import basis
-from sensorbot.spectra.preprocessing.artifact import load_artifact, reference_on_axis
+from sensorbot.spectra.preprocessing.artifact_removal import load_artifact, reference_on_axis
 from sensorbot.spectra.preprocessing.base import PreprocessStep, check_axis
 
 

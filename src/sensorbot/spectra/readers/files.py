@@ -19,7 +19,7 @@ from sensorbot.spectra.readers.base import resolve_path, spectra_to_set
 from sensorbot.spectra.readers.bwtek import BWTekReader, is_bwtek
 from sensorbot.spectra.readers.spc import SpcReader
 from sensorbot.spectra.readers.text import TextReader, guess_layout, is_numeric_row, read_lines, split_fields
-from sensorbot.spectra.readers.wide import WideTableReader
+from sensorbot.spectra.readers.wide_table import WideTableReader
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ from sensorbot.registry import DATASET, INPUT_PATH
 from sensorbot.registry.declare import declared
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.readers.base import PACKAGE_DATA, resolve_path
-from sensorbot.spectra.readers.wide import WideTableReader
+from sensorbot.spectra.readers.wide_table import WideTableReader
 
 EMBEDDED = PACKAGE_DATA / "rampp"
 WATERS = {"FW": "*FW.CSV", "SW": "*SW.CSV", "ref": "References.CSV"}
