@@ -91,15 +91,16 @@ def test_a_2x2_sweep_is_one_parent_with_four_finished_children(sensorbot_app, la
 
 
 def test_a_sweep_with_a_failing_job_marks_that_child_and_the_parent_failed(sensorbot_app) -> None:
-    result = sensorbot_app("task.step=2.0,-1.0", multirun=True)
+    # 500 neighbours is a valid setting that only the data refute (75 training spectra): the job fails in its run
+    result = sensorbot_app("classifier=knn", "classifier.n_neighbors=1,500", multirun=True)
     assert result.returncode != 0
     parents, children = _sweep_runs(result)
     assert len(parents) == 1 and len(children) == 2
-    status = {c.data.params["task.step"]: c.info.status for c in children}
-    assert status == {"2.0": "FINISHED", "-1.0": "FAILED"}
+    status = {c.data.params["classifier.n_neighbors"]: c.info.status for c in children}
+    assert status == {"1": "FINISHED", "500": "FAILED"}
     assert parents[0].info.status == "FAILED"
     assert parents[0].data.tags["sensorbot.n_failed_jobs"] == "1"
-    assert "task.step=-1.0" in parents[0].data.tags["sensorbot.failed_jobs"]
+    assert "classifier.n_neighbors=500" in parents[0].data.tags["sensorbot.failed_jobs"]
 
 
 @pytest.mark.parametrize(
@@ -117,7 +118,11 @@ def test_a_sweep_with_a_failing_job_marks_that_child_and_the_parent_failed(senso
         (["classifier.solver=5"], "classifier.solver (in command line: classifier.solver=5): 5 is not a valid"),
         (["tracking.root=/proc/sensorbot-not-writable"], "tracking.root: cannot create the tracking folder"),
         (["dataset.path=/nonexistent/rampp"], "/nonexistent/rampp"),
-        (["task.step=-1.0"], "experiment raman_baseline failed: ValueError: step must be > 0 cm^-1, got -1.0"),
+        (["task.step=-1.0"], "task.step (in command line: task.step=-1.0): -1.0 is not a valid float > 0, cm⁻¹"),
+        (
+            ["classifier=knn", "classifier.n_neighbors=500"],
+            "experiment raman_baseline failed: ValueError: Expected n_neighbors <= n_samples_fit",
+        ),
         (["tracking.uri=http://127.0.0.1:9"], "cannot reach the MLflow tracking server at http://127.0.0.1:9"),
         (["experiment=raman_classify"], "task.model (in conf/experiment/raman_classify.yaml): no value given"),
         (["experiment=guidance_replay"], "set exactly one of task.session=<the session/ folder"),

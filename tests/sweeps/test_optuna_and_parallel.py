@@ -33,9 +33,10 @@ def test_optuna_trials_are_child_runs_and_the_parent_holds_the_best(sensorbot_ap
 
 @pytest.mark.slow
 def test_sixteen_parallel_jobs_with_one_failure_lose_no_run(sensorbot_app) -> None:
-    steps = ",".join(["2.0", "-1.0", *[f"{2.0 + 0.25 * i}" for i in range(1, 15)]])
+    # 500 neighbours passes every check before the run; the 75 training spectra refute it in the run
+    neighbours = ",".join(["1", "500", *[str(1 + i) for i in range(1, 15)]])
     result = sensorbot_app(
-        "hydra/launcher=joblib", "hydra.launcher.n_jobs=4", f"task.step={steps}", "classifier=knn",
+        "hydra/launcher=joblib", "hydra.launcher.n_jobs=4", f"classifier.n_neighbors={neighbours}", "classifier=knn",
         multirun=True, timeout=900,
     )  # fmt: skip
     assert result.returncode != 0
@@ -44,9 +45,9 @@ def test_sixteen_parallel_jobs_with_one_failure_lose_no_run(sensorbot_app) -> No
     finished = [c for c in children if c.info.status == "FINISHED"]
     failed = [c for c in children if c.info.status == "FAILED"]
     assert len(finished) == 15 and len(failed) == 1
-    assert failed[0].data.params["task.step"] == "-1.0"
+    assert failed[0].data.params["classifier.n_neighbors"] == "500"
     for child in finished:
         assert {"accuracy", "balanced_accuracy", "n_test"} <= set(child.data.metrics)
         assert child.data.params["classifier.name"] == "knn" and "seed" in child.data.params
-    assert len({c.data.params["task.step"] for c in children}) == 16
+    assert len({c.data.params["classifier.n_neighbors"] for c in children}) == 16
     assert parent.info.status == "FAILED" and parent.data.tags["sensorbot.n_failed_jobs"] == "1"
