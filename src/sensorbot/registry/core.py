@@ -65,10 +65,10 @@ class Parameter:
     def type_name(self) -> str:
         """The annotation for people: ``path`` for an input path; bounds, unit and description of a
         declared parameter (:mod:`sensorbot.registry.declare`) after its type."""
-        from sensorbot.registry.declare import describe_annotation
+        from sensorbot.registry.declare import MARKERS, describe_annotation
 
         text = self.annotation_text
-        if text is not None and not re.search(r"\b(?:Ge|Gt|Le|Lt|Unit|Doc)\(", text):
+        if text is not None and not re.search(rf"\b(?:{'|'.join(MARKERS)})\(", text):
             return _plain(text)  # evaluating it could import the component's module (a settings class)
         annotation = self.annotation
         if annotation is inspect.Parameter.empty:

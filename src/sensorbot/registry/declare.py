@@ -27,7 +27,10 @@ from typing import Any, TypeVar
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import ConfigDict, TypeAdapter, ValidationError
 
-__all__ = ["Doc", "Ge", "Gt", "Le", "Lt", "Unit", "check_declared", "declared", "describe_annotation"]
+MARKERS = ("Doc", "Ge", "Gt", "Le", "Lt", "Unit")
+"""The names an annotation of a declared parameter may use, and the registry index writes and reads."""
+
+__all__ = [*MARKERS, "check_declared", "declared", "describe_annotation"]
 
 T = TypeVar("T")
 
@@ -91,7 +94,8 @@ def declared(cls: type[T] | None = None, *, value: bool = False) -> Any:
     # eq/repr stay the base class's: scikit-learn estimators print and compare by their own rules
     cls = dataclasses.dataclass(kw_only=True, eq=False, repr=False)(cls)
     set_params = getattr(cls, "set_params", None)
-    if set_params is not None:
+    # a declared base already checks after set_params; wrapping again would check twice per call
+    if set_params is not None and not getattr(set_params, "checks_declared", False):
 
         def checked_set_params(self: Any, **params: Any) -> Any:
             result = set_params(self, **params)
@@ -99,6 +103,7 @@ def declared(cls: type[T] | None = None, *, value: bool = False) -> Any:
             return result
 
         checked_set_params.__doc__ = set_params.__doc__
+        checked_set_params.checks_declared = True  # type: ignore[attr-defined]
         cls.set_params = checked_set_params  # type: ignore[attr-defined]
     return cls
 

@@ -35,7 +35,7 @@ INDEX_FILE = "index.json"
 
 _NAMESPACE: dict[str, Any] = {
     **vars(builtins),
-    **{name: getattr(declare, name) for name in ("Doc", "Ge", "Gt", "Le", "Lt", "Unit")},
+    **{name: getattr(declare, name) for name in declare.MARKERS},
     **{name: getattr(typing, name) for name in typing.__all__},
     "typing": typing,
     "collections": collections,

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from functools import cache, cached_property
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -36,9 +36,8 @@ from scipy.signal import medfilt, savgol_filter
 
 from sensorbot.registry import PREPROCESS
 from sensorbot.registry.declare import declared
+from sensorbot.spectra.instrument.stored import StoredCalibrationStep
 from sensorbot.spectra.instrument.wavenumber_calibration import StandardError, check_not_saturated
-from sensorbot.spectra.preprocessing.base import PreprocessStep
-from sensorbot.spectra.readers.base import resolve_path
 
 
 @cache
@@ -161,20 +160,12 @@ def calibrate_intensity(
 
 @PREPROCESS.register("intensity_calibration")
 @declared
-class IntensityCalibrationStep(PreprocessStep):
+class IntensityCalibrationStep(StoredCalibrationStep):
     """Multiply by an SRM correction curve from the ``instrument_calibration`` experiment
     (``<instrument>.intensity.json``); the axis is cropped to the curve's range. The axis must already be
     wavenumber-calibrated (``wavenumber_calibration`` before this step)."""
 
-    file: str
-
-    def check_relations(self) -> None:
-        self.calibration_  # noqa: B018 - loading the stored calibration is the check that it can be used
-
-    @cached_property
-    def calibration_(self) -> IntensityCalibration:
-        """The stored calibration ``file`` holds (read once)."""
-        return IntensityCalibration.load(resolve_path(self.file, "file"))
+    stored = IntensityCalibration
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]

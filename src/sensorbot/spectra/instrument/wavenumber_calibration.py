@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, replace
-from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -47,8 +46,7 @@ from scipy.signal import find_peaks
 
 from sensorbot.registry import PREPROCESS
 from sensorbot.registry.declare import declared
-from sensorbot.spectra.preprocessing.base import PreprocessStep
-from sensorbot.spectra.readers.base import resolve_path
+from sensorbot.spectra.instrument.stored import StoredCalibrationStep
 
 SILICON_SHIFT = 520.45  # cm^-1, first-order optical phonon of crystalline silicon at room temperature
 
@@ -314,20 +312,12 @@ def zero_on_silicon(
 
 @PREPROCESS.register("wavenumber_calibration")
 @declared
-class WavenumberCalibrationStep(PreprocessStep):
+class WavenumberCalibrationStep(StoredCalibrationStep):
     """Replace the axis by its calibrated shift, from a calibration file of the ``instrument_calibration``
     experiment (``<group>.wavenumber.json``); intensities unchanged. All spectra of the batch must come
     from that instrument."""
 
-    file: str
-
-    def check_relations(self) -> None:
-        self.calibration_  # noqa: B018 - loading the stored calibration is the check that it can be used
-
-    @cached_property
-    def calibration_(self) -> WavenumberCalibration:
-        """The stored calibration ``file`` holds (read once)."""
-        return WavenumberCalibration.load(resolve_path(self.file, "file"))
+    stored = WavenumberCalibration
 
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
