@@ -61,3 +61,4 @@ task:
     port: null                  # null = off, 0 = any free port (see the log for the address)
     host: 127.0.0.1             # bind address (127.0.0.1: this machine only)
     max_rate_hz: 30             # at most this many updates a second per page (newer states replace older ones)
+    wait_for_page_s: 0          # hold the session up to this long (s) for a page to open; 0 = start at once

@@ -108,3 +108,27 @@ def test_a_lost_port_is_reopened_once_restored_and_costs_no_retry():
     with pytest.raises(DeviceDisconnected, match="gone"):
         with_retries(link, replies(DeviceDisconnected("gone"), "OKAY"), "PING", retries=3, reconnect=False)
     assert link.reconnects == 0
+
+
+@pytest.mark.parametrize("operation", ["write", "read", "discard"])
+def test_a_port_gone_at_the_tty_layer_is_a_disconnect_not_a_crash(operation, monkeypatch):
+    import termios
+
+    from sensorbot.devices.link import SerialLink
+
+    link = SerialLink("loop://", timeout_s=0.05)
+    link.open()
+
+    def vanished(*args, **kwargs):
+        raise termios.error(5, "Input/output error")
+
+    port = link._port
+    monkeypatch.setattr(port, {"write": "flush", "read": "read", "discard": "reset_input_buffer"}[operation], vanished)
+    act = {
+        "write": lambda: link.write(b"BX\r"),
+        "read": lambda: link.read_until(b"\r"),
+        "discard": link.discard_input,
+    }[operation]
+    with pytest.raises(DeviceDisconnected, match="Input/output error"):
+        act()
+    link.close()

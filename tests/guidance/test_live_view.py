@@ -29,6 +29,8 @@ from sensorbot.registry import ConfigError
         ({"port": 0, "max_rate_hz": 0}, "task.live_view.max_rate_hz"),
         ({"port": 0, "host": ""}, "task.live_view.host"),
         ({"port": 0, "colour": "red"}, "colour"),
+        ({"port": 0, "wait_for_page_s": -1}, "task.live_view.wait_for_page_s"),
+        ({"port": 0, "wait_for_page_s": "a while"}, "task.live_view.wait_for_page_s"),
     ],
 )
 def test_bad_settings_are_one_line_errors_naming_the_key(node, named):
@@ -130,6 +132,27 @@ def test_a_page_opened_later_gets_the_whole_state_and_closing_it_leaves_the_sess
         assert state["markers"]["items"][3]["color"] == list(publisher.color("PC"))
         again.close()
         assert view.clients_total == 2
+
+
+def test_a_session_held_for_a_page_starts_when_one_opens_or_when_the_wait_runs_out():
+    from sensorbot.guidance.live_view import open_live_view
+
+    started = time.monotonic()
+    with open_live_view(LiveViewSettings(port=0, wait_for_page_s=0.3), "nobody watches") as view:
+        assert view.n_clients == 0
+    assert 0.3 <= time.monotonic() - started < 5.0
+
+    settings = LiveViewSettings(port=0, wait_for_page_s=60.0)
+    view = LiveView.from_settings(settings)
+    opened: list[_Events] = []
+    opener = threading.Timer(0.2, lambda: opened.append(_Events(view.url)))
+    opener.start()
+    try:
+        assert view.wait_for_page(60.0) and view.n_clients == 1
+    finally:
+        opener.join()
+        opened[0].close()
+        view.stop()
 
 
 def test_publishing_never_waits_for_a_page_that_does_not_read():

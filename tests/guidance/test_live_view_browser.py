@@ -79,6 +79,7 @@ def _watch(tmp_path: Path, overrides: list[str], reopen: bool) -> LiveRun:
     out = tmp_path / "out"
     args = [
         sys.executable, "-m", "sensorbot.app", *overrides, "task.igtl_port=0", f"task.live_view.port={port}",
+        "task.live_view.wait_for_page_s=300",
         f"tracking.root={tmp_path / 'runs'}", f"hydra.run.dir={out}",
     ]  # fmt: skip
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "HYDRA_FULL_ERROR": "0"}

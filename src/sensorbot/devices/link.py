@@ -25,10 +25,17 @@ import serial
 
 from sensorbot.registry.declare import Doc, Ge, Gt, Unit, declared
 
+try:
+    from termios import error as TermiosError
+except ImportError:  # not POSIX: no tty calls, so nothing raises it
+    TermiosError = OSError
+
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
+# A vanished pty or tty raises termios.error (not an OSError) from pyserial's flush and tcsetattr calls.
+PORT_ERRORS = (serial.SerialException, OSError, TermiosError)
 POLL_S = 0.01
 """Longest single blocking read, s: a deadline is overshot by at most this much."""
 
@@ -155,7 +162,7 @@ class SerialLink:
             self._port = serial.serial_for_url(
                 self.url, baudrate=self.baudrate, timeout=min(self.timeout_s, POLL_S), write_timeout=self.timeout_s
             )
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             self._port = None
             raise DeviceDisconnected(f"cannot open {self.url}: {exc}") from exc
         self._pending.clear()
@@ -164,7 +171,7 @@ class SerialLink:
         if self._port is not None:
             try:
                 self._port.close()
-            except (serial.SerialException, OSError):
+            except PORT_ERRORS:
                 log.debug("closing %s failed; it was already gone", self.url)
             self._port = None
         self._pending.clear()
@@ -208,7 +215,7 @@ class SerialLink:
         try:
             port.write(data)
             port.flush()
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise DeviceDisconnected(f"{self.url}: write failed: {exc}") from exc
         self.stats.bytes_written += len(data)
 
@@ -220,7 +227,7 @@ class SerialLink:
                 return False
             try:
                 chunk = port.read(max(1, port.in_waiting))
-            except (serial.SerialException, OSError) as exc:
+            except PORT_ERRORS as exc:
                 raise DeviceDisconnected(f"{self.url}: read failed: {exc}") from exc
             if chunk:
                 self.stats.bytes_read += len(chunk)
@@ -277,7 +284,7 @@ class SerialLink:
         port = self._require()
         try:
             port.reset_input_buffer()
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise DeviceDisconnected(f"{self.url}: {exc}") from exc
 
 

@@ -56,19 +56,21 @@ STATES = ("waiting", "tracking", "stale", "lost", "reconnecting", "replay", "end
 
 @dataclass(frozen=True)
 class LiveViewSettings:
-    """``task.live_view``: ``port`` (null: no live view, 0: any free port), ``host``, ``max_rate_hz``."""
+    """``task.live_view``: ``port`` (null: no live view, 0: any free port), ``host``, ``max_rate_hz``,
+    ``wait_for_page_s`` (hold the session up to this long for a page to open; 0: start at once)."""
 
     port: int | None = None
     host: str = "127.0.0.1"
     max_rate_hz: float = 30.0
+    wait_for_page_s: float = 0.0
 
     @classmethod
     def from_node(cls, node: Mapping[str, Any] | None, where: str = "task.live_view") -> LiveViewSettings:
         """Validate a config node; a bad key or value is a one-line error naming it."""
         items = dict(node or {})
-        unknown = sorted(set(items) - {"port", "host", "max_rate_hz"})
+        unknown = sorted(set(items) - {"port", "host", "max_rate_hz", "wait_for_page_s"})
         if unknown:
-            raise ConfigError(f"{where}: unknown keys {unknown}; expected port, host, max_rate_hz")
+            raise ConfigError(f"{where}: unknown keys {unknown}; expected port, host, max_rate_hz, wait_for_page_s")
         port = items.get("port")
         if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535):
             raise ConfigError(f"{where}.port: {port!r} is not a TCP port (0-65535, 0 = any free port, null = off)")
@@ -78,7 +80,10 @@ class LiveViewSettings:
         rate = items.get("max_rate_hz", cls.max_rate_hz)
         if isinstance(rate, bool) or not isinstance(rate, int | float) or not rate > 0:
             raise ConfigError(f"{where}.max_rate_hz: {rate!r} must be a number > 0 (messages per second per page)")
-        return cls(port, host, float(rate))
+        wait = items.get("wait_for_page_s", cls.wait_for_page_s)
+        if isinstance(wait, bool) or not isinstance(wait, int | float) or not 0 <= wait < math.inf:
+            raise ConfigError(f"{where}.wait_for_page_s: {wait!r} must be a number of seconds >= 0 (0 = do not wait)")
+        return cls(port, host, float(rate), float(wait))
 
     @property
     def enabled(self) -> bool:
@@ -172,6 +177,17 @@ class LiveView:
     @property
     def n_clients(self) -> int:
         return len(self._clients)
+
+    def wait_for_page(self, timeout_s: float) -> bool:
+        """Block until a page holds the event stream open (True) or ``timeout_s`` passes (False).
+
+        Only before a session starts: once it runs, nothing may wait for a browser."""
+        deadline = time.monotonic() + timeout_s
+        while not self._clients:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)
+        return True
 
     def start(self) -> LiveView:
         """Bind the port (a clear error if taken) and serve from a daemon thread."""
@@ -472,6 +488,10 @@ def open_live_view(
     """A started :class:`LiveView` for ``settings`` (stopped on exit), or None where it is off."""
     view = LiveView.from_settings(settings, title=title, stale_after_s=stale_after_s, **kwargs)
     try:
+        if view is not None and settings.wait_for_page_s > 0:
+            log.info("waiting up to %g s for a page on %s", settings.wait_for_page_s, view.url)
+            if not view.wait_for_page(settings.wait_for_page_s):
+                log.warning("no page opened %s within %g s; starting without one", view.url, settings.wait_for_page_s)
         yield view
     finally:
         if view is not None:
