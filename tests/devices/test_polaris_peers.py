@@ -294,7 +294,8 @@ def test_driver_tools_from_yaml_are_validated(rom, tmp_path):
 def test_a_malformed_rom_upload_stops_the_driver_with_ndi_error_40(rom, tmp_path):
     with _emulator(rom) as emu:
         driver = PolarisTracker(url=emu.url, tools=[{"rom": rom, "name": "probe"}])
-        driver.tools[0] = type(driver.tools[0])("probe", rom, b"NDI" + bytes(749), driver.tools[0].definition)
+        tools = driver.loaded_tools
+        tools[0] = type(tools[0])("probe", rom, b"NDI" + bytes(749), tools[0].definition)
         with pytest.raises(NdiError, match="PINIT of probe: NDI error 40") as err:
             driver.connect()
         assert err.value.code == 0x40

@@ -61,6 +61,48 @@ def test_a_hand_written_init_is_refused() -> None:
                 self.x = x
 
 
+def test_every_registered_component_is_declared_or_takes_no_parameters() -> None:
+    from sensorbot.registry import REGISTRIES
+    from sensorbot.registry.declare import check_declared
+
+    handmade = []
+    for kind, registry in REGISTRIES.items():
+        for name in registry.names():
+            cls = registry.get(name)
+            if getattr(cls, "__post_init__", None) is check_declared:
+                continue
+            # a component that is not declared may only inherit a parameterless constructor
+            own = [k for k in cls.__mro__ if "__init__" in vars(k) and k.__module__.startswith("sensorbot")]
+            if own:
+                handmade.append(f"{kind}/{name} ({own[0].__qualname__}.__init__)")
+    assert handmade == []
+
+
+def test_a_declared_library_subclass_keeps_the_library_defaults_of_what_it_does_not_expose() -> None:
+    import numpy as np
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.neighbors import KNeighborsClassifier
+
+    from sensorbot.spectra.classifiers.knn import KNNClassifier
+    from sensorbot.spectra.classifiers.lda import LDAClassifier
+    from sensorbot.spectra.classifiers.logistic import LogisticClassifier
+
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(60, 4)) + np.repeat([[0.0], [1.5], [3.0]], 20, axis=0)
+    y = np.repeat(["a", "b", "c"], 20)
+    for ours, library in [
+        (KNNClassifier(n_neighbors=3), KNeighborsClassifier),
+        (LDAClassifier(solver="lsqr", shrinkage="auto"), LinearDiscriminantAnalysis),
+        (LogisticClassifier(C=0.5), LogisticRegression),
+    ]:
+        theirs = library(**ours.get_params())
+        hidden = set(theirs.get_params()) - set(ours.get_params())
+        assert hidden, library
+        assert {k: getattr(ours, k) for k in hidden} == {k: getattr(theirs, k) for k in hidden}
+        np.testing.assert_array_equal(clone(ours).fit(X, y).predict_proba(X), theirs.fit(X, y).predict_proba(X))
+
+
 def test_the_index_round_trips_constraints_and_lists_them() -> None:
     annotation = signature_parameters(Probe)[0].annotation_given
     assert parse_annotation(annotation_text(annotation)) == annotation

@@ -6,17 +6,14 @@ device path (``/dev/ttyUSB0``), a pseudo-terminal made by an emulator, ``socket:
 (no reply in time), :class:`DeviceDisconnected` (the port went away) and :class:`ProtocolError`
 (bytes arrived but do not form a valid message: checksum, framing, truncation).
 
-Every driver takes the same link parameters (:class:`LinkSettings`, added to its signature by
-:func:`takes_link_settings`, so a config gives them as flat keys) and repeats a failed exchange with
-its device the same way (:func:`with_retries`).
+Every driver inherits the same link parameters (:class:`LinkParameters`, so a config gives them as
+flat keys) and repeats a failed exchange with its device the same way (:func:`with_retries`).
 """
 
 from __future__ import annotations
 
-import inspect
 import logging
 import time
-import typing
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Annotated, TypeVar
@@ -59,12 +56,13 @@ class ProtocolError(DeviceError):
     """Bytes arrived but did not form a valid message (bad checksum, framing, truncated frame)."""
 
 
-@declared(value=True)
-class LinkSettings:
-    """Where a driver's device is and how hard the driver tries to reach it: the parameters of every driver.
+@declared
+class LinkParameters:
+    """Where a driver's device is and how hard the driver tries to reach it: the parameters every driver inherits.
 
     A config gives them as flat keys of the device node (``url: /dev/ttyUSB0``, ``timeout_s: 0.5``, ...)
     next to the driver's own; values that cannot work are refused before the run, naming the parameter.
+    :attr:`settings` is their frozen value, which :func:`open_link` takes.
     """
 
     url: Annotated[str, Doc("pyserial URL: a port, socket://host:port, loop:// or an emulator's pty")] = ""
@@ -82,33 +80,29 @@ class LinkSettings:
                 f"backoff_max_s must be >= backoff_initial_s ({self.backoff_initial_s} s), got {self.backoff_max_s}"
             )
 
+    @property
+    def settings(self) -> LinkSettings:
+        """The link parameters as a :class:`LinkSettings` value."""
+        return LinkSettings(**{f.name: getattr(self, f.name) for f in fields(LinkParameters)})
 
-def takes_link_settings(cls: type[T]) -> type[T]:
-    """Class decorator: the driver's ``__init__(self, *, <own>, **link)`` declares every :class:`LinkSettings` field.
 
-    The driver passes ``**link`` on to :class:`LinkSettings`; the fields are put into the signature
-    that :func:`inspect.signature` and the type hints report (``url`` first, the others after the
-    driver's own), so the registry validates them from YAML and its index and ``sensorbot-list`` show
-    them like the driver's own.
-    """
-    init = cls.__init__
-    own = inspect.signature(init)
-    self_parameter, *rest = own.parameters.values()
-    var_keyword = [p.name for p in rest if p.kind is inspect.Parameter.VAR_KEYWORD]
-    if len(var_keyword) != 1:
-        raise TypeError(f"{cls.__qualname__}.__init__ must take the link settings as **link")
-    hints = typing.get_type_hints(LinkSettings, include_extras=True)
-    link = [
-        inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation=hints[f.name])
-        for f in fields(LinkSettings)
-    ]
-    kept = [p for p in rest if p.kind is not inspect.Parameter.VAR_KEYWORD]
-    own_hints = typing.get_type_hints(init, include_extras=True)
-    own_hints.pop(var_keyword[0], None)
-    url, *reach = link
-    init.__signature__ = own.replace(parameters=[self_parameter, url, *kept, *reach])  # type: ignore[attr-defined]
-    init.__annotations__ = {**{p.name: p.annotation for p in link}, **own_hints}
-    return cls
+# dataclasses refuse a frozen class that inherits a non-frozen one (and the reverse), so the frozen value
+# cannot subclass the group the drivers inherit; it is made from the group's fields (plain defaults, no
+# factories), so that their types, bounds, units, descriptions, defaults and relation are written once.
+LinkSettings = declared(
+    type(
+        "LinkSettings",
+        (),
+        {
+            "__doc__": "The parameters of :class:`LinkParameters` as a frozen value; :func:`open_link` takes it.",
+            "__module__": __name__,
+            "__annotations__": {f.name: f.type for f in fields(LinkParameters)},
+            **{f.name: f.default for f in fields(LinkParameters)},
+            "check_relations": LinkParameters.check_relations,
+        },
+    ),
+    value=True,
+)
 
 
 @dataclass

@@ -15,11 +15,16 @@ line. That one declaration is
 
 A group of parameters that several components share (the selection of spectra, the settings of a
 device link) is declared once as a ``@declared`` class and inherited.
+
+A declared subclass of a library estimator (``KNNClassifier(KNeighborsClassifier)``) declares the
+parameters it exposes; the base's other constructor parameters keep the library's defaults, which the
+base's methods read from the class.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import typing
 from functools import cache
 from typing import Any, TypeVar
@@ -89,6 +94,7 @@ def declared(cls: type[T] | None = None, *, value: bool = False) -> Any:
     if "__init__" in cls.__dict__ or "__post_init__" in cls.__dict__:
         raise TypeError(f"{cls.__qualname__}: a declared component has no hand-written __init__/__post_init__")
     cls.__post_init__ = check_declared  # type: ignore[attr-defined]
+    _fix_library_parameters(cls)
     if value:
         return dataclasses.dataclass(kw_only=True, frozen=True)(cls)
     # eq/repr stay the base class's: scikit-learn estimators print and compare by their own rules
@@ -106,6 +112,19 @@ def declared(cls: type[T] | None = None, *, value: bool = False) -> Any:
         checked_set_params.checks_declared = True  # type: ignore[attr-defined]
         cls.set_params = checked_set_params  # type: ignore[attr-defined]
     return cls
+
+
+def _fix_library_parameters(cls: type) -> None:
+    """Give ``cls`` the defaults of the constructor parameters of its non-declared bases that it does not declare."""
+    own = set(getattr(cls, "__annotations__", {}))
+    for base in cls.__mro__[1:]:
+        init = base.__dict__.get("__init__")
+        if init is None or base is object or dataclasses.is_dataclass(base):
+            continue
+        for parameter in inspect.signature(init).parameters.values():
+            if parameter.default is not inspect.Parameter.empty and parameter.name not in own:
+                if not hasattr(cls, parameter.name):
+                    setattr(cls, parameter.name, parameter.default)
 
 
 @cache

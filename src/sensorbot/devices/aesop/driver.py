@@ -8,32 +8,32 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import field
 
 import numpy as np
 
 from sensorbot.devices.aesop.codec import ERR_ESTOP, encode_joints
 from sensorbot.devices.line_protocol import DeviceRefused, decode_reply, encode_line
-from sensorbot.devices.link import DeviceTimeout, LinkSettings, SerialLink, open_link, takes_link_settings, with_retries
+from sensorbot.devices.link import DeviceTimeout, LinkParameters, SerialLink, open_link, with_retries
 from sensorbot.registry import DEVICE
+from sensorbot.registry.declare import declared
 
 
 @DEVICE.register("aesop")
-@takes_link_settings
-class AesopRobot:
+@declared
+class AesopRobot(LinkParameters):
     """Driver of the AESOP-style robot: joint feedback, limited moves, stop, e-stop, status.
 
-    The link parameters (``url``, ``timeout_s``, ``retries``, ...) are those of
-    :class:`~sensorbot.devices.link.LinkSettings`.
+    Its parameters are the link parameters (``url``, ``timeout_s``, ``retries``, ...) it inherits from
+    :class:`~sensorbot.devices.link.LinkParameters`; ``connect()`` reads the controller's model, joint
+    count, joint limits and velocity limits.
     """
 
-    def __init__(self, **link: Any) -> None:
-        self.settings = LinkSettings(**link)
-        self.link: SerialLink | None = None
-        self.model = ""
-        self.n_joints = 0
-        self.limits = np.empty((0, 2))
-        self.velocity_limits = np.empty(0)
+    link: SerialLink | None = field(init=False, default=None, repr=False)
+    model: str = field(init=False, default="", repr=False)
+    n_joints: int = field(init=False, default=0, repr=False)
+    limits: np.ndarray = field(init=False, default_factory=lambda: np.empty((0, 2)), repr=False)
+    velocity_limits: np.ndarray = field(init=False, default_factory=lambda: np.empty(0), repr=False)
 
     def connect(self) -> None:
         self.link = open_link(self.settings)
@@ -55,7 +55,7 @@ class AesopRobot:
             link.write(encode_line(text))
             return decode_reply(link.read_until(b"\r"))
 
-        return with_retries(link, once, text, self.settings.retries)
+        return with_retries(link, once, text, self.retries)
 
     def joints(self) -> tuple[float, np.ndarray]:
         """(device time in s, joint values in rad/mm)."""

@@ -7,20 +7,11 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from sensorbot.devices.link import (
-    DeviceError,
-    LinkSettings,
-    ProtocolError,
-    SerialLink,
-    open_link,
-    takes_link_settings,
-    with_retries,
-)
+from sensorbot.devices.link import DeviceError, LinkParameters, ProtocolError, SerialLink, open_link, with_retries
 from sensorbot.devices.microscribe.codec import (
     ENCODER_BITS,
     N_JOINTS,
@@ -37,6 +28,7 @@ from sensorbot.devices.microscribe.codec import (
     decode_packet_data,
 )
 from sensorbot.registry import DEVICE
+from sensorbot.registry.declare import declared
 
 log = logging.getLogger(__name__)
 
@@ -52,29 +44,27 @@ class ArmSample:
 
 
 @DEVICE.register("microscribe")
-@takes_link_settings
-class MicroScribeArm:
+@declared
+class MicroScribeArm(LinkParameters):
     """Driver of a 5-joint MicroScribe-style arm over any pyserial URL.
 
     ``connect()`` signs on and reads the configuration (``info``, encoder bits); ``read_sample()``
     polls one packet; ``start_stream()`` / ``read_stream_sample()`` follow the arm's own rate.
     Corrupt packets are dropped and counted (``dropped_packets``), the reader resynchronises on the
     next top-bit byte (``resyncs``), and a lost port is reopened with backoff and the stream resumed.
-    The link parameters (``url``, ``timeout_s``, ``retries``, ...) are those of
-    :class:`~sensorbot.devices.link.LinkSettings`.
+    Besides ``baudrate``, its parameters are the link parameters (``url``, ``timeout_s``, ``retries``,
+    ...) it inherits from :class:`~sensorbot.devices.link.LinkParameters`.
     """
 
-    def __init__(self, *, baudrate: int = 115200, **link: Any) -> None:
-        self.settings = LinkSettings(**link)
-        self.baudrate = baudrate
-        self.link: SerialLink | None = None
-        self.info: dict[str, str] = {}
-        self.encoder_bits: list[int] = []
-        self.streaming = False
-        self.dropped_packets = 0
-        self.resyncs = 0
-        self._timer_last: int | None = None
-        self._timer_wraps = 0
+    baudrate: int = 115200
+    link: SerialLink | None = field(init=False, default=None, repr=False)
+    info: dict[str, str] = field(init=False, default_factory=dict, repr=False)
+    encoder_bits: list[int] = field(init=False, default_factory=list, repr=False)
+    streaming: bool = field(init=False, default=False, repr=False)
+    dropped_packets: int = field(init=False, default=0, repr=False)
+    resyncs: int = field(init=False, default=0, repr=False)
+    _timer_last: int | None = field(init=False, default=None, repr=False)
+    _timer_wraps: int = field(init=False, default=0, repr=False)
 
     def connect(self) -> None:
         self.link = open_link(self.settings, self.baudrate)
@@ -88,7 +78,7 @@ class MicroScribeArm:
             link.read_until(SIGN_ON)
 
         # A lost port is raised here, not reopened: the sign-on is what a reopened link reruns.
-        with_retries(link, begin, "sign-on", self.settings.retries, reconnect=False)
+        with_retries(link, begin, "sign-on", self.retries, reconnect=False)
         for command, key in STRING_QUERIES.items():
             self.info[key] = self._query(command).decode("ascii", errors="replace")
         resolution = self._query(QUERY_RESOLUTION)
@@ -111,7 +101,7 @@ class MicroScribeArm:
                 raise ProtocolError(f"bad reply to query 0x{command:02X}: {reply!r}")
             return reply[start + 1 : -1]
 
-        return with_retries(link, once, f"query 0x{command:02X}", self.settings.retries, reconnect=False)
+        return with_retries(link, once, f"query 0x{command:02X}", self.retries, reconnect=False)
 
     def _read_packet(self) -> ArmPacket:
         """The next valid packet on the line, resynchronising on top-bit bytes; drops damaged ones."""
@@ -151,7 +141,7 @@ class MicroScribeArm:
             link.write(bytes([REQUEST_PACKET]))
             return self._sample(self._read_packet())
 
-        return with_retries(link, once, "packet request", self.settings.retries, restore=self._restore)
+        return with_retries(link, once, "packet request", self.retries, restore=self._restore)
 
     def start_stream(self) -> None:
         assert self.link is not None, "call connect() first"
@@ -172,7 +162,7 @@ class MicroScribeArm:
             link,
             lambda: self._sample(self._read_packet()),
             "streamed packet",
-            self.settings.retries,
+            self.retries,
             restore=self._restore,
             on_retry=lambda exc: link.write(bytes([START_STREAM])),
         )

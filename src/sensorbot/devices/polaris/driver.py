@@ -8,18 +8,11 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Literal, TypeVar
 
-from sensorbot.devices.link import (
-    DeviceError,
-    LinkSettings,
-    ProtocolError,
-    SerialLink,
-    open_link,
-    takes_link_settings,
-    with_retries,
-)
+from sensorbot.devices.link import DeviceError, LinkParameters, ProtocolError, SerialLink, open_link, with_retries
 from sensorbot.devices.ndi_rom import RomError, ToolDefinition, read_rom
 from sensorbot.devices.polaris.codec import (
     BAUD_CODES,
@@ -36,6 +29,7 @@ from sensorbot.devices.polaris.codec import (
     encode_command,
 )
 from sensorbot.registry import DEVICE
+from sensorbot.registry.declare import declared
 
 log = logging.getLogger(__name__)
 
@@ -88,8 +82,8 @@ def load_tools(tools: Sequence[Mapping[str, Any]]) -> list[TrackerTool]:
 
 
 @DEVICE.register("polaris")
-@takes_link_settings
-class PolarisTracker:
+@declared
+class PolarisTracker(LinkParameters):
     """Driver of an NDI Polaris (or its emulator) over any pyserial URL.
 
     ``connect()`` runs INIT, COMM (switch to ``tracking_baudrate``), frees stale handles (PHSR 01, PHF),
@@ -101,39 +95,42 @@ class PolarisTracker:
     truncated or missing replies are retried up to ``retries`` times; a lost port is reopened with
     exponential backoff and the setup sequence rerun (handles may change: use names). ``stale_after_s``
     is when a tool not seen valid is reported stale by :meth:`is_stale`; ``frame_rate_hz`` turns frame
-    numbers into the tracker's own timestamps (``TrackerFrame.device_time_s``). The link parameters
-    (``url``, ``timeout_s``, ``retries``, ...) are those of :class:`~sensorbot.devices.link.LinkSettings`.
+    numbers into the tracker's own timestamps (``TrackerFrame.device_time_s``). The tools are read and
+    checked when the driver is built (:attr:`loaded_tools`), so a bad entry or ROM is refused before
+    anything connects. The link parameters (``url``, ``timeout_s``, ``retries``, ...) are inherited from
+    :class:`~sensorbot.devices.link.LinkParameters`.
     """
 
-    def __init__(
-        self,
-        *,
-        baudrate: int = 9600,
-        tracking_baudrate: int = 115200,
-        reply_format: Literal["bx", "tx"] = "bx",
-        report_out_of_volume: bool = False,
-        tools: Sequence[Mapping[str, Any]] = (),
-        stale_after_s: float = 0.5,
-        frame_rate_hz: float = 60.0,
-        **link: Any,
-    ) -> None:
-        if tracking_baudrate not in BAUD_CODES.values():
-            raise ValueError(f"tracking_baudrate {tracking_baudrate} is not an NDI rate: {sorted(BAUD_CODES.values())}")
-        if reply_format not in ("bx", "tx"):
-            raise ValueError(f"reply_format must be 'bx' or 'tx', got {reply_format!r}")
-        self.settings = LinkSettings(**link)
-        self.baudrate = baudrate
-        self.tracking_baudrate = tracking_baudrate
-        self.reply_format = reply_format
-        self.reply_option = f"{REPLY_TRANSFORMS | (REPLY_OUT_OF_VOLUME if report_out_of_volume else 0):04X}"
-        self.tools = load_tools(tools)
-        self.stale_after_s = stale_after_s
-        self.frame_rate_hz = frame_rate_hz
-        self.link: SerialLink | None = None
-        self.handles: list[int] = []
-        self.names: dict[int, str] = {}
-        self.last_valid_s: dict[int, float] = {}
-        self.retried = 0
+    baudrate: int = 9600
+    tracking_baudrate: int = 115200
+    reply_format: Literal["bx", "tx"] = "bx"
+    report_out_of_volume: bool = False
+    tools: Sequence[Mapping[str, Any]] = ()
+    stale_after_s: float = 0.5
+    frame_rate_hz: float = 60.0
+    link: SerialLink | None = field(init=False, default=None, repr=False)
+    handles: list[int] = field(init=False, default_factory=list, repr=False)
+    names: dict[int, str] = field(init=False, default_factory=dict, repr=False)
+    last_valid_s: dict[int, float] = field(init=False, default_factory=dict, repr=False)
+    retried: int = field(init=False, default=0, repr=False)
+
+    def check_relations(self) -> None:
+        super().check_relations()
+        if self.tracking_baudrate not in BAUD_CODES.values():
+            raise ValueError(
+                f"tracking_baudrate {self.tracking_baudrate} is not an NDI rate: {sorted(BAUD_CODES.values())}"
+            )
+        self.loaded_tools  # noqa: B018 - reading the ROMs refuses a bad tools entry when built, not at connect()
+
+    @cached_property
+    def loaded_tools(self) -> list[TrackerTool]:
+        """The tools of ``tools`` with their ROMs read and checked (see :func:`load_tools`)."""
+        return load_tools(self.tools)
+
+    @property
+    def reply_option(self) -> str:
+        """The BX/TX reply option: transforms, and out-of-volume ones too with ``report_out_of_volume``."""
+        return f"{REPLY_TRANSFORMS | (REPLY_OUT_OF_VOLUME if self.report_out_of_volume else 0):04X}"
 
     def connect(self) -> None:
         self.link = open_link(self.settings, self.baudrate)
@@ -149,7 +146,7 @@ class PolarisTracker:
         for handle in self._port_handles("01"):
             self.command("PHF", f"{handle:02X}")
         names: dict[int, str] = {}
-        for tool in self.tools:
+        for tool in self.loaded_tools:
             handle = int(self.command("PHRQ", "*********1****")[:2], 16)
             padded = tool.rom + bytes(-len(tool.rom) % PVWR_CHUNK)
             for address in range(0, len(padded), PVWR_CHUNK):
@@ -215,7 +212,7 @@ class PolarisTracker:
             link,
             once,
             f"{command} {params}",
-            self.settings.retries,
+            self.retries,
             reconnect=reconnect,
             restore=self._setup,
             retryable=_command_arrived_damaged,

@@ -13,22 +13,16 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from dataclasses import field
+from typing import Annotated, TypeVar
 
 import numpy as np
 
 from sensorbot.devices.line_protocol import DeviceRefused, decode_reply, encode_line, read_array
-from sensorbot.devices.link import (
-    DeviceError,
-    DeviceTimeout,
-    LinkSettings,
-    SerialLink,
-    open_link,
-    takes_link_settings,
-    with_retries,
-)
+from sensorbot.devices.link import DeviceError, DeviceTimeout, LinkParameters, SerialLink, open_link, with_retries
 from sensorbot.devices.verax.codec import ERR_INTEGRATION_RANGE, FLAG_SATURATED, wavelength_to_raman_shift_cm1
 from sensorbot.registry import DEVICE
+from sensorbot.registry.declare import Doc, Gt, Unit, declared
 
 log = logging.getLogger(__name__)
 
@@ -36,32 +30,28 @@ R = TypeVar("R")
 
 
 @DEVICE.register("verax")
-@takes_link_settings
-class VeraxSpectrometer:
+@declared
+class VeraxSpectrometer(LinkParameters):
     """Driver of the VERAX-style spectrometer with python-seabreeze's interface (see module docstring).
 
-    ``integration_time_us`` is set at connect; the link parameters (``url``, ``timeout_s``, ``retries``,
-    ...) are those of :class:`~sensorbot.devices.link.LinkSettings`. Damaged or missing replies are
-    resent; a lost port is reopened once per command and the settings (integration time, laser)
-    restored.
+    ``integration_time_us`` is set at connect (and follows :meth:`integration_time_micros`); the link
+    parameters (``url``, ``timeout_s``, ``retries``, ...) are inherited from
+    :class:`~sensorbot.devices.link.LinkParameters`. Damaged or missing replies are resent; a lost port
+    is reopened once per command and the settings (integration time, laser) restored.
     """
 
-    def __init__(self, *, integration_time_us: int = 100_000, **link: Any) -> None:
-        if integration_time_us <= 0:
-            raise ValueError(f"integration_time_us must be > 0, got {integration_time_us}")
-        self.settings = LinkSettings(**link)
-        self.integration_time_us = integration_time_us
-        self.link: SerialLink | None = None
-        self.model = ""
-        self.serial_number = ""
-        self.pixels = 0
-        self.laser_nm = 0.0
-        self.integration_time_micros_limits = (0, 0)
-        self.max_intensity = 0.0
-        self.last_saturated = False
-        self._wavelengths = np.empty(0)
-        self._dark: tuple[int, np.ndarray] | None = None
-        self._laser_on = False
+    integration_time_us: Annotated[int, Gt(0), Unit("µs"), Doc("exposure of one acquisition, set at connect")] = 100_000
+    link: SerialLink | None = field(init=False, default=None, repr=False)
+    model: str = field(init=False, default="", repr=False)
+    serial_number: str = field(init=False, default="", repr=False)
+    pixels: int = field(init=False, default=0, repr=False)
+    laser_nm: float = field(init=False, default=0.0, repr=False)
+    integration_time_micros_limits: tuple[int, int] = field(init=False, default=(0, 0), repr=False)
+    max_intensity: float = field(init=False, default=0.0, repr=False)
+    last_saturated: bool = field(init=False, default=False, repr=False)
+    _wavelengths: np.ndarray = field(init=False, default_factory=lambda: np.empty(0), repr=False)
+    _dark: tuple[int, np.ndarray] | None = field(init=False, default=None, repr=False)
+    _laser_on: bool = field(init=False, default=False, repr=False)
 
     def connect(self) -> None:
         self.link = open_link(self.settings)
@@ -72,7 +62,7 @@ class VeraxSpectrometer:
         self.model, self.serial_number, self.pixels, self.laser_nm = model, serial, int(pixels), float(laser)
         self.integration_time_micros_limits = (int(lo), int(hi))
         self.max_intensity = float(top)
-        self._wavelengths = self._array("WL?", self.settings.timeout_s)[0]
+        self._wavelengths = self._array("WL?", self.timeout_s)[0]
         self.integration_time_micros(self.integration_time_us)
         if self._laser_on:
             self.laser(True)
@@ -88,7 +78,7 @@ class VeraxSpectrometer:
 
     def _array(self, text: str, timeout_s: float) -> tuple[np.ndarray, int]:
         """The binary array answering ``text``, which the device sends after ``timeout_s`` s of integration."""
-        wait_s = timeout_s + self.settings.timeout_s
+        wait_s = timeout_s + self.timeout_s
 
         def once(link: SerialLink) -> tuple[np.ndarray, int]:
             link.write(encode_line(text))
@@ -98,14 +88,14 @@ class VeraxSpectrometer:
                 if link.peek_available(timeout_s=min(0.05, max(0.0, deadline - time.monotonic()))):
                     return read_array(link)
                 if time.monotonic() > deadline:
-                    raise DeviceTimeout(f"{self.settings.url}: no reply to {text} within {wait_s:.2f} s")
+                    raise DeviceTimeout(f"{self.url}: no reply to {text} within {wait_s:.2f} s")
 
         return self._exchange(once, text)
 
     def _exchange(self, once: Callable[[SerialLink], R], what: str) -> R:
         assert self.link is not None, "call connect() first"
         link = self.link
-        return with_retries(link, lambda: once(link), what, self.settings.retries, restore=self._setup)
+        return with_retries(link, lambda: once(link), what, self.retries, restore=self._setup)
 
     # python-seabreeze's Spectrometer interface -------------------------------------------------------
     def integration_time_micros(self, integration_time_us: int) -> None:

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
 from sensorbot.registry import CLASSIFIER
+from sensorbot.registry.declare import Doc, Ge, Gt, Le, declared
 
 
 @CLASSIFIER.register("lda")
+@declared
 class LDAClassifier(LinearDiscriminantAnalysis):
     """LDA with typed parameters; ``classification_scores`` gives one score per group.
 
@@ -19,16 +21,14 @@ class LDAClassifier(LinearDiscriminantAnalysis):
     class frequencies of the training set).
     """
 
-    def __init__(
-        self,
-        solver: Literal["svd", "lsqr", "eigen"] = "svd",
-        shrinkage: float | Literal["auto"] | None = None,
-        priors: list[float] | None = None,
-        tol: float = 1e-4,
-    ) -> None:
-        if shrinkage is not None and solver == "svd":
+    solver: Literal["svd", "lsqr", "eigen"] = "svd"
+    shrinkage: Annotated[float, Ge(0), Le(1)] | Literal["auto"] | None = None
+    priors: list[float] | None = None
+    tol: Annotated[float, Gt(0), Doc("rank threshold of the svd solver")] = 1e-4
+
+    def check_relations(self) -> None:
+        if self.shrinkage is not None and self.solver == "svd":
             raise ValueError("lda: shrinkage needs solver 'lsqr' or 'eigen' (the svd solver has none)")
-        super().__init__(solver=solver, shrinkage=shrinkage, priors=priors, tol=tol)
 
     def classification_scores(self, X: np.ndarray) -> np.ndarray:
         """Per-group classification scores ``(n, n_classes)``, columns in ``classes_`` order.

@@ -8,12 +8,13 @@ optimisers and beads. Nothing here re-implements them: at import, one step class
 :class:`pybaselines.Baseline` is generated from the library itself. Its parameters are the method's
 own keyword parameters, defaults from its signature, types read from its numpydoc ``Parameters``
 section (``lam : float, optional`` → ``float``, ``{2, 4, 6, 8}`` → ``Literal[2, 4, 6, 8]``, a ``None``
-default adds ``| None``), so the registry validates YAML values like every hand-written step's.
+default adds ``| None``). Each step is a declared component (:mod:`sensorbot.registry.declare`), so
+the registry validates YAML values, the constructor and ``set_params`` check them, like every other step's.
 Parameters that cannot come from YAML are left out: per-point arrays (``weights``, ``roi``, an array
 ``alpha``), ``return_coef`` (only changes what the library returns) and deprecated ones.
 
 The step name is the pybaselines method name (``asls``, ``snip``, ...); where sensorbot has its own
-implementation under that name (``adaptive_minmax``, ``modpoly``, ``imodpoly`` in ``polynomial.py``)
+implementation under that name (``adaptive_minmax.py``; ``modpoly`` and ``imodpoly`` in ``modpoly.py``)
 the library's is ``pybaselines_<name>``. The step fits each spectrum with ``x_data`` = its wavenumber
 axis (cm⁻¹) and subtracts the fit; the fit is ``background_``. Parameters in points (``half_window``)
 or of the library's scaling (``lam``) mean what pybaselines documents. ``collab_pls`` fits the whole
@@ -29,6 +30,8 @@ parameter fails the tests until the copy is reviewed and updated.
 from __future__ import annotations
 
 import ast
+import copy
+import dataclasses
 import inspect
 import re
 import types
@@ -39,6 +42,7 @@ import pybaselines
 from pybaselines import Baseline
 
 from sensorbot.registry import PREPROCESS
+from sensorbot.registry.declare import declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 
 #: sensorbot's own components of these names stay; the library's are registered as ``pybaselines_<name>``.
@@ -147,10 +151,6 @@ class PybaselinesStep(PreprocessStep):
     library_method: ClassVar[str] = ""
     per_spectrum = ("background_",)
 
-    def __init__(self, **params: Any) -> None:
-        for key, value in params.items():
-            setattr(self, key, value)
-
     def min_points(self) -> int:
         return 3
 
@@ -181,35 +181,27 @@ def _class_name(name: str) -> str:
     return "".join(part.title() for part in name.split("_")) + "Baseline"
 
 
+def _field(default: Any) -> Any:
+    # a list or dict default would be shared between instances: each gets its own copy
+    if isinstance(default, list | dict | set):
+        return dataclasses.field(default_factory=lambda: copy.deepcopy(default))
+    return default
+
+
 def _make_step(method_name: str, fallback: dict[str, str]) -> type[PybaselinesStep]:
     method = getattr(Baseline, method_name)
     params = method_parameters(method, fallback)
-
-    def __init__(self: PybaselinesStep, **kwargs: Any) -> None:
-        values = {p.name: p.default for p in params}
-        values.update(kwargs)
-        PybaselinesStep.__init__(self, **values)
-
-    __init__.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
-        [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *params], return_annotation=None
-    )
-    __init__.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
     summary = (inspect.getdoc(method) or method_name).split("\n", 1)[0].rstrip(".")
     name = f"pybaselines_{method_name}" if method_name in OWN_NAMES else method_name
-    cls = types.new_class(
-        _class_name(method_name),
-        (PybaselinesStep,),
-        exec_body=lambda ns: ns.update(
-            {
-                "__init__": __init__,
-                "__module__": __name__,
-                "__doc__": f"pybaselines ``{method_name}``: {summary} (see module docs).",
-                "library_method": method_name,
-            }
-        ),
-    )
-    __init__.__qualname__ = f"{cls.__qualname__}.__init__"
-    return PREPROCESS.register(name)(cls)
+    namespace = {
+        "__module__": __name__,
+        "__doc__": f"pybaselines ``{method_name}``: {summary} (see module docs).",
+        "__annotations__": {p.name: p.annotation for p in params},
+        "library_method": method_name,
+        **{p.name: _field(p.default) for p in params},
+    }
+    cls = types.new_class(_class_name(method_name), (PybaselinesStep,), exec_body=lambda ns: ns.update(namespace))
+    return PREPROCESS.register(name)(declared(cls))
 
 
 def _baseline_methods() -> list[str]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import re
+from dataclasses import field
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -189,11 +190,16 @@ class TextReader:
 
 
 @READER.register("horiba")
+@declared
 class HoribaReader(TextReader):
     """Horiba LabSpec two-column tab-separated exports (e.g. the ramanchada2 ``*_Ho*`` folders)."""
 
-    def __init__(self, header_lines: int | None = None) -> None:
-        super().__init__(sep="\t", decimal=".", header_lines=header_lines)
+    # LabSpec always writes two tab-separated columns with a '.' decimal: only the header is a parameter
+    sep: Literal["\t", ";", ",", " ", "whitespace"] | None = field(default="\t", init=False)
+    decimal: Literal[".", ","] | None = field(default=".", init=False)
+    max_header_lines: int = field(default=200, init=False)
+    x_column: int = field(default=0, init=False)
+    y_column: int = field(default=1, init=False)
 
     def read(self, path: Path | str) -> list[Spectrum]:
         path = Path(path)
