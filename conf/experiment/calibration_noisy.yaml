@@ -8,18 +8,10 @@ defaults:
   - /robot@initial_robot: ${robot}_perturbed
   - /calibration: fixed_point_lm
   - /registration: similarity_nm
+  - /task_defaults/calibration_noisy@task
   - _self_
 task:
   name: calibration_noisy
-  revolute_noise_rad: 0.001      # uniform +-1 mrad on revolute joint readings (seed 5.6.4.1)
-  prismatic_noise_mm: 1.0        # uniform +-1 mm on prismatic joint readings
-  n_registration_points: 7       # seed 5.6.3.3
-  n_evaluation_configurations: 1000
-  min_separation_mm: 10.0        # configurations of one fixed point differ by >= this at some frame origin
-  confidence: 0.95               # level of the confidence intervals on the mean errors
-  target_intrinsic_error_mm: null  # if set: configurations per fixed point the predicted error says it needs
-  # Fixed points x configurations per point: null = seed Table 5.5 for the robot (built in).
-  protocols: null                # {robot label: {fixed_points: n, configurations_per_point: m}}
-  fixed_points: null             # number of fixed points, e.g. 3
-  configurations_per_point: null # configurations per fixed point, e.g. 25
-  fixed_points_mm: null          # [[x, y, z], ...] mm in the true base frame; overrides fixed_points
+  # The protocol is seed Table 5.5's for the robot; change it with e.g. task.fixed_points=3
+  # task.configurations_per_point=25, or give the points with task.fixed_points_mm=[[x, y, z], ...].
+  # Every other task parameter keeps its declared default: sensorbot-list experiment shows them.

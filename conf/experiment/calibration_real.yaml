@@ -9,8 +9,7 @@ defaults:
   - /robot: microscribe_g2x
   - /calibration: fixed_point_lm
   - /registration: similarity_nm
+  - /task_defaults/calibration_real@task
   - _self_
 task:
   name: calibration_real
-  fixed_points_path: null
-  registration_path: null

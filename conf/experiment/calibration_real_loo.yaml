@@ -6,8 +6,7 @@
 defaults:
   - /robot: microscribe_g2x
   - /calibration: fixed_point_lm
+  - /task_defaults/calibration_real_loo@task
   - _self_
 task:
   name: calibration_real_loo
-  data_path: null
-  scatter_point: null      # fixed point for the tip scatter plot (Figure 5.7); default the last

@@ -4,13 +4,11 @@
 #   sensorbot experiment=groups_setops task.save_to=runs/groups.yaml    # then dataset=group_file uses it
 defaults:
   - /dataset: text_folder
+  - /task_defaults/groups_setops@task
   - _self_
 
 task:
   name: groups_setops
-  group_file: null       # load groups from a group file instead of the dataset's subfolders
-  commit: true
-  save_to: null          # also write the group file here (repository-relative or absolute)
   operations:
     - {op: union, a: FNMT-B_BW785, b: FNMT-B_BW785/twinning, name: FNMT-B_785_all, notes: "all FNMT-B 785 nm files"}
     - {op: union, a: ICV_BW785, b: ICV_BW785/twinning, name: ICV_785_all}

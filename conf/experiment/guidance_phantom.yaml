@@ -14,6 +14,7 @@ defaults:
   - /device@devices.robot: aesop        # driver settings; the url is the emulator's
   - /device@devices.spectrometer: verax
   - /device@devices.tracker: polaris
+  - /task_defaults/guidance_phantom@task
   - _self_
 
 # Preprocessing of the in-run classifier (the acquired spectra are raw dark-corrected counts).
@@ -30,10 +31,10 @@ devices:
 
 task:
   name: guidance_phantom
-  model_uri: null               # an MLflow model from raman_train (runs:/<run id>/model); null = train here
+  # task.model_uri=<run id> classifies with a model logged by raman_train instead of training on `train`.
   # A logged model must cover the spectrometer's 200-3200 cm^-1 axis and scale its input, e.g.
   #   sensorbot experiment=raman_train preprocess=snv 'task.resample={start: 210, stop: 3190, step: 4, mode: interpolate}'
-  # then task.model_uri=<its run id>; a model on another axis is refused with the two ranges.
+  # A model on another axis is refused with the two ranges.
   train: {water: [FW, ref]}     # metadata filter: spectra the in-run classifier is trained on
   serve: {water: [SW]}          # spectra the emulated spectrometer serves (held out from training)
   axis_cm1: [210.0, 3190.0, 4.0]  # start, stop, step of the in-run model's axis, cm^-1
@@ -45,17 +46,8 @@ task:
     outlier_factor: 4.0         # a fiducial whose leave-one-out error exceeds this x the refit's RMS FRE ...
     outlier_min_mm: 2.0         # ... and this many mm is excluded and the fit repeated
     max_outliers: 1
-  ee_t_rp: null                 # probe tip in the robot's tool frame (4x4, mm); null = the tool frame itself
-  plan: null                    # scan plan; null = the phantom's own plan
   velocity_limits: [200.0, 3.0, 3.0, 3.0, 3.0, 3.0]  # emulated AESOP joint speeds, mm/s and rad/s
-  settle_s: 0.05                # hold after reaching a target before acquiring, s
-  still_tolerance_mm: 0.2       # probe motion allowed during an acquisition, mm
-  touch_noise_mm: 0.1           # RMS error of touching a fiducial, mm
-  material_tolerance_mm: 0.5    # a tip this close to an object's surface touches it, mm
-  min_signal_counts: 200.0      # dark-corrected peak below this = nothing in front of the probe
   igtl_port: 18944              # OpenIGTLink server port for 3D Slicer (0 = any free port)
-  igtl_max_body_bytes: 1048576  # an incoming OpenIGTLink message declaring a larger body drops its client
-  ik_restarts: 8
   ar:                           # AR overlay (seed §4.4.7); null to skip
     camera: {fx: 800.0, fy: 800.0, cx: 320.0, cy: 240.0, width: 640, height: 480}  # pixels
     tracker_in_image: {xyz: [0.0, -900.0, 600.0], euler_zyz: [0.0, 0.0, 0.0]}  # Polaris pose in image coords

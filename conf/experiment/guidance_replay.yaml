@@ -6,13 +6,12 @@
 # Watch it in the browser (http://127.0.0.1:8050/) at the recorded pace, or step by step from the page:
 #   sensorbot experiment=guidance_replay task.session=<folder> task.live_view.port=8050 task.speed=1
 #   sensorbot experiment=guidance_replay task.session=<folder> task.live_view.port=8050 task.step=true
+defaults:
+  - /task_defaults/guidance_replay@task
+  - _self_
+
 task:
   name: guidance_replay
-  session: null       # a session folder; or give run_id instead
-  run_id: null        # an MLflow run whose artifacts hold session/
-  igtl_port: null     # stream the replay to OpenIGTLink on this port (null: no streaming)
-  speed: null         # pace: 1 = recorded pace, 4 = four times faster; null = as fast as possible
-  step: false         # start paused; each Step on the live view's page plays up to the next spectrum
   live_view:          # the browser view (sensorbot.guidance.live_view)
     port: null        # null = off, 0 = any free port
     host: 127.0.0.1   # bind address (127.0.0.1: this machine only)

@@ -14,6 +14,7 @@ defaults:
   - /classifier: lda
   - /device@devices.arm: microscribe    # driver settings; the url is the emulator's
   - /device@devices.spectrometer: verax
+  - /task_defaults/guidance_session@task
   - _self_
 
 preprocess:
@@ -28,10 +29,10 @@ devices:
 
 task:
   name: guidance_session
-  model_uri: null               # an MLflow model from raman_train; null = train here on `train`
+  # task.model_uri=<run id> classifies with a model logged by raman_train instead of training on `train`.
   # A logged model must cover the spectrometer's 200-3200 cm^-1 axis and scale its input, e.g.
   #   sensorbot experiment=raman_train preprocess=snv 'task.resample={start: 210, stop: 3190, step: 4, mode: interpolate}'
-  # then task.model_uri=<its run id>; a model on another axis is refused with the two ranges.
+  # A model on another axis is refused with the two ranges.
   train: {water: [FW, ref]}
   serve: {water: [SW]}          # spectra the emulated spectrometer serves
   axis_cm1: [210.0, 3190.0, 4.0]
@@ -43,20 +44,8 @@ task:
     outlier_factor: 4.0         # a fiducial whose leave-one-out error exceeds this x the refit's RMS FRE ...
     outlier_min_mm: 2.0         # ... and this many mm is excluded and the fit repeated
     max_outliers: 1
-  ee_t_rp: null                 # probe offset (4x4, mm); null = seed Eq. 4.3
-  targets_mm: null              # scan targets (image coords, mm); null = each object's centre
-  trigger: pedal                # pedal | scripted (API-call triggers at the scripted rest times)
-  move_s: 0.4                   # scripted time between rests, s
-  rest_s: 0.5                   # scripted rest on each point, s
-  acquisition_s: 0.15           # the probe must stay still this long from the trigger, s
-  still_tolerance_mm: 0.5
-  stale_after_s: 0.5            # no arm sample for this long: probe reported lost (STATUS)
-  stream_rate_hz: 200.0         # emulated arm packet rate
-  material_tolerance_mm: 0.5
-  min_signal_counts: 200.0
   igtl_port: 18944
   arm_faults: []                # fault injection on the arm's link
-  igtl_max_body_bytes: 1048576  # an incoming OpenIGTLink message declaring a larger body drops its client
   live_view:                    # the browser view (sensorbot.guidance.live_view): spectrum, class, probe, markers
     port: null                  # null = off, 0 = any free port (see the log for the address)
     host: 127.0.0.1             # bind address (127.0.0.1: this machine only)

@@ -5,15 +5,14 @@
 #   sensorbot experiment=instrument_calibration
 defaults:
   - /dataset: ramanchada2
+  - /task_defaults/instrument_calibration@task
   - _self_
 
 task:
   name: instrument_calibration
-  group_by: [instrument, OP]
   neon: {material: neon}          # standards chosen by metadata (any column; a value or a list)
   silicon: {material: silicon}
   srm: {material: NIST_SRM}
-  share_wavenumber: true          # a group without Neon takes another optical path's of the same instrument
   store: runs/instrument_calibration/ramanchada2
   wavenumber:
     poly_order: 2                 # correction polynomial in the instrument axis (532 nm lamps: no line < 1440)

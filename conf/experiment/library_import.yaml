@@ -5,11 +5,9 @@
 #   sensorbot experiment=library_import dataset=text_folder 'dataset.paths=[/data/lab]' task.url=postgresql+psycopg://u@h/db
 defaults:
   - /dataset: rampp
+  - /task_defaults/library_import@task
   - _self_
 
 task:
   name: library_import
   url: runs/library.db
-  on_duplicate: skip     # skip | error (content-hash duplicates)
-  note: null             # stored as metadata import_note
-  raw_axes: true         # keep each file's own axis (datasets that read files)

@@ -5,10 +5,8 @@
 # Any other experiment takes the same query as its input with dataset=library_query.
 defaults:
   - /dataset: library_query
+  - /task_defaults/library_query@task
   - _self_
 
 task:
   name: library_query
-  export: tsv            # tsv | csv | none
-  group: null            # name: also save the matches as a group file (groups.yaml)
-  copy_to: null          # folder for two-column copies of the matches (run = the run directory); the group lists them

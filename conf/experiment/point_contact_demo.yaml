@@ -4,11 +4,8 @@
 defaults:
   - /robot: point_contact_robot
   - /calibration: point_contact_bh
+  - /task_defaults/point_contact_demo@task
   - _self_
 task:
   name: point_contact_demo
   loop_closing: {alpha: 3.6, a: 737.0, theta: 0.0, d: 1594.0}   # true loop row, Table 5.1 joint 0 (mm, rad)
-  n_configurations: 30
-  initial_length_error_mm: 30.0     # the initial model: calibrated lengths off by up to this
-  initial_angle_error_rad: 0.03     # ... and angles
-  min_separation_mm: 10.0

@@ -5,8 +5,8 @@
 defaults:
   - /dataset: ramanchada2
   - /preprocess: default
+  - /task_defaults/preprocess_only@task
   - _self_
 
 task:
   name: preprocess_only
-  n_plot: 4          # spectra shown in figures/preprocess_sample.png

@@ -5,6 +5,7 @@ defaults:
   - /dataset: rampp
   - /feature: pca
   - /classifier: lda
+  - /task_defaults/raman_baseline@task
   - _self_
 
 task:
@@ -13,9 +14,3 @@ task:
     water: [FW, ref]
   test:
     water: [SW]
-  start: 200.0      # cm^-1
-  stop: 3400.0      # cm^-1
-  step: 2.0         # cm^-1
-  mode: interpolate
-  leaks: exclude      # test spectra that are copies of training spectra (RaMPP has two): exclude | keep
-  leak_tolerance: 0.01 # relative distance at or below which two spectra count as copies

@@ -3,13 +3,9 @@
 #   sensorbot experiment=raman_classify task.model=<run id | runs:/<id>/model | path> dataset=...
 defaults:
   - /dataset: rampp
+  - /task_defaults/raman_classify@task
   - _self_
 
 task:
   name: raman_classify
   model: ???          # required: run id, MLflow model URI, or local path
-  select: null
-  exclude: null
-  label_key: null
-  relabel: null
-  resample: null

@@ -12,6 +12,7 @@ defaults:
   - /analysis@peaks: peak_characterization
   - /analysis@bands: band_lookup
   - /plot: discriminate
+  - /task_defaults/raman_discriminate@task
   - _self_
 
 preprocess:
@@ -26,14 +27,10 @@ bands:
 
 task:
   name: raman_discriminate
-  select: null
   exclude:
     label: [Hp]               # mouse colon: hyperplastic polyps are neither normal nor neoplastic
-  label_key: null
   relabel:                    # labels not listed keep their name
     Normal: normal
     Adenom: abnormal
     Karzinom: abnormal
-  resample: null
-  colors: null
   region_tolerance_cm: 2.0   # a peak centre this close to a region (cm^-1) counts as inside it

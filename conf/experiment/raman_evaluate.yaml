@@ -10,13 +10,8 @@ defaults:
   - /feature: pca
   - /classifier: lda
   - /evaluator: rampp_water
+  - /task_defaults/raman_evaluate@task
   - _self_
 
 task:
   name: raman_evaluate
-  select: null
-  exclude: null
-  label_key: null
-  relabel: null
-  resample: null
-  fast: true

@@ -7,14 +7,8 @@ defaults:
   - /preprocess: none
   - /feature: pca
   - /classifier: lda
+  - /task_defaults/raman_loo@task
   - _self_
 
 task:
   name: raman_loo
-  select: null          # metadata filter, e.g. {water: [FW, ref]}; `label` selects classes
-  exclude: null
-  label_key: null     # take classes from this metadata field instead of the dataset's labels
-  relabel: null         # rename / merge classes, e.g. {Adenom: abnormal, Karzinom: abnormal}
-  resample: null      # {start, stop, step, mode} in cm^-1 to bin to a common axis first
-  fast: true          # exact shortcuts (Gram-matrix fold PCA, batched MLP); false = plain per-fold refits
-  missing_class: error

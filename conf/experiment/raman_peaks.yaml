@@ -8,17 +8,11 @@ defaults:
   - /analysis@peaks: peak_characterization
   - /analysis@bands: band_lookup
   - /plot: interpretation
+  - /task_defaults/raman_peaks@task
   - _self_
 
 task:
   name: raman_peaks
-  select: null      # e.g. {water: [FW, ref]} or {label: [PS, PE]}
-  exclude: null
-  label_key: null
-  relabel: null     # e.g. {Adenom: abnormal, Karzinom: abnormal}
-  resample: null
-  colors: null
-  max_figures: 12     # fitted-peak figures, one per characterized spectrum, at most this many
 
 plot:
   discriminating_regions: null   # needs two groups: see raman_discriminate

@@ -13,16 +13,11 @@ defaults:
   - /analysis@discriminate: discriminating_regions
   - /analysis@bands: band_lookup
   - /plot: standard
+  - /task_defaults/raman_plots@task
   - _self_
 
 task:
   name: raman_plots
-  select: null      # e.g. {water: [FW, ref]} or {label: [PS, PE]}
-  exclude: null
-  label_key: null
-  relabel: null     # e.g. {Adenom: abnormal, Karzinom: abnormal}
-  resample: null
-  colors: null      # e.g. {Normal: tab:green, Karzinom: tab:red}; other groups get stable palette colours
 
 peaks:
   min_height_fraction: 0.05   # plots: only the clearer peaks (the seed's 1 % also labels noise)

@@ -6,6 +6,7 @@ defaults:
   - /preprocess: none
   - /feature: pca
   - /classifier: lda
+  - /task_defaults/raman_train@task
   - _self_
 
 task:
@@ -14,9 +15,3 @@ task:
     water: [FW, ref]
   test:               # optional held-out spectra, classified with the trained model
     water: [SW]
-  select: null
-  exclude: null
-  label_key: null
-  relabel: null
-  resample: null
-  model_name: model

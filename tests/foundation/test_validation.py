@@ -33,11 +33,47 @@ def test_the_tracking_schema_is_the_default_tracking_file() -> None:
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENT_FILES)
-def test_every_experiment_file_lists_every_parameter_so_no_override_needs_a_plus(experiment: str) -> None:
+def test_every_declared_task_parameter_is_in_the_composed_config_so_no_override_needs_a_plus(experiment: str) -> None:
     cfg = compose([f"experiment={experiment}"])
     params = [p.name for p in EXPERIMENT.parameters(str(cfg.task.name))]
-    unlisted = [k for k in params if k not in cfg.task and not OmegaConf.is_missing(cfg.task, k)]
-    assert not unlisted, f"conf/experiment/{experiment}.yaml does not list task keys {unlisted}"
+    absent = [k for k in params if k not in cfg.task and not OmegaConf.is_missing(cfg.task, k)]
+    assert not absent, f"experiment={experiment}: the composed task has no keys {absent}"
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENT_FILES)
+def test_experiment_files_state_only_what_differs_from_the_declared_defaults(experiment: str) -> None:
+    import ast
+
+    raw = OmegaConf.load(CONF_DIR / "experiment" / f"{experiment}.yaml")
+    task = OmegaConf.to_container(raw.get("task") or OmegaConf.create({}))
+    if "name" not in task:
+        assert any(isinstance(d, str) and d in EXPERIMENT_FILES for d in raw.defaults), experiment
+        name = str(compose([f"experiment={experiment}"]).task.name)
+    else:
+        name = task["name"]
+        assert f"/task_defaults/{name}@task" in raw.defaults, f"{experiment}.yaml does not start from its defaults"
+    entry = EXPERIMENT.entry(name)
+    defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
+
+    def plain(value):
+        return [plain(v) for v in value] if isinstance(value, list | tuple) else value
+
+    restated = [
+        k for k, v in task.items()
+        if k in defaults and plain(v) == plain(defaults[k]) and isinstance(v, bool) == isinstance(defaults[k], bool)
+    ]  # fmt: skip
+    assert not restated, f"conf/experiment/{experiment}.yaml restates the declared defaults of task keys {restated}"
+
+
+def test_a_task_key_the_file_does_not_list_is_set_and_checked_from_the_command_line() -> None:
+    assert "move_s" not in OmegaConf.load(CONF_DIR / "experiment" / "guidance_session.yaml").task
+    cfg = compose(["experiment=guidance_session", "task.move_s=0.3"])
+    assert cfg.task.move_s == 0.3 and cfg.task.rest_s == 0.5
+    check = [sys.executable, "-m", "sensorbot.cli.check", "experiment=guidance_session"]
+    assert subprocess.run([*check, "task.move_s=0.3"], capture_output=True, cwd=REPO).returncode == 0
+    bad = subprocess.run([*check, "task.move_s=-1"], capture_output=True, text=True, cwd=REPO)
+    assert bad.returncode == 1
+    assert "task.move_s (in command line: task.move_s=-1): -1" in bad.stderr and "> 0" in bad.stderr
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENT_FILES)

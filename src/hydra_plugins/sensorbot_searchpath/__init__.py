@@ -9,6 +9,9 @@ names an importable package whose directory holds group folders (``robot/``, ``p
 Unlike ``hydra.searchpath`` on the command line, a plugin-added folder is visible to ``glob(*)``
 sweeps (Hydra issue 1942). A lab option named like a built-in one would shadow it silently, so that
 is refused with an error naming the package and the file.
+
+The plugin also adds the experiments' declared task defaults (:mod:`sensorbot.registry.task_defaults`),
+so that every experiment file can start its task from them.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from hydra.core.config_search_path import ConfigSearchPath
 from hydra.plugins.search_path_plugin import SearchPathPlugin
 
 from sensorbot.paths import CONF_DIR
+from sensorbot.registry.task_defaults import SCHEME, TaskDefaultsSource
 
 ENTRY_POINT_GROUP = "sensorbot.conf"
 BUILTIN_CONF = CONF_DIR
@@ -56,8 +60,12 @@ def check_no_shadowing(name: str, folder: Path, builtin: Path = BUILTIN_CONF) ->
             )
 
 
+__all__ = ["LabConfCollision", "SensorbotSearchPathPlugin", "TaskDefaultsSource"]
+
+
 class SensorbotSearchPathPlugin(SearchPathPlugin):
     def manipulate_search_path(self, search_path: ConfigSearchPath) -> None:
+        search_path.append(provider="sensorbot", path=f"{SCHEME}://")
         for name, folder in lab_conf_dirs():
             check_no_shadowing(name, folder)
             search_path.append(provider="sensorbot.conf", path=f"file://{folder}")

@@ -151,9 +151,9 @@ class BackgroundBenchmark(Experiment):
     stop: Annotated[float, Unit("cm⁻¹"), Doc("> start")] = 1800.0
     noise: Annotated[float, Ge(0), Doc("standard deviation of the added noise, counts")] = 1.0
     spikes: Annotated[int, Ge(0), Doc("cosmic-ray spikes per spectrum")] = 3
-    median_window: Annotated[int, Ge(1), Unit("points")] = 5
+    median_window: Annotated[int, Ge(1), Unit("points"), Doc("median filter applied before every method")] = 5
     real_data: bool = True
-    max_real: Annotated[int, Ge(0)] = 60
+    max_real: Annotated[int, Ge(0), Doc("real spectra scored, evenly sampled from the dataset")] = 60
 
     def check_relations(self) -> None:
         unknown = [m for m in self.methods if m not in OURS and m not in PEERS]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.simulated_calibration import describe
 from sensorbot.kinematics.robot_model import robot_to_yaml
 from sensorbot.registry import EXPERIMENT, INPUT_PATH, ConfigError
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 
 EXAMPLE = "microscribe_g2x_fixed_points.csv"
 
@@ -45,7 +45,7 @@ class CalibrationRealLOO(Experiment):
     }
 
     data_path: INPUT_PATH | None = None
-    scatter_point: str | None = None
+    scatter_point: Annotated[str | None, Doc("fixed point of the tip scatter plot (Figure 5.7); null: the last")] = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         initial = ctx.build("robot_model", "robot").robot

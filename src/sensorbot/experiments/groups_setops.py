@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import logging
 import re
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.groups import OPERATIONS, Group, groups_from_labels, load_groups, save_groups
 from sensorbot.spectra.readers.base import resolve_path
 
@@ -37,9 +37,11 @@ class GroupsSetops(Experiment):
     rerun_isolated = ("task.save_to",)
 
     operations: list[dict[str, Any]] | None = None
-    group_file: str | None = None
+    group_file: Annotated[
+        str | None, Doc("load the groups from this group file instead of the dataset's subfolders")
+    ] = None
     commit: bool = True
-    save_to: str | None = None
+    save_to: Annotated[str | None, Doc("also write the group file here (repository-relative or absolute)")] = None
 
     def check_relations(self) -> None:
         for i, op in enumerate(self.operations or []):

@@ -35,14 +35,19 @@ class GuidanceRig:
     serve: dict[str, Any] | None = None
     axis_cm1: list[float] | None = None
     image_in_base: dict[str, Any] | None = None
-    ee_t_rp: list[list[float]] | None = None
+    ee_t_rp: Annotated[
+        list[list[float]] | None,
+        Doc("probe tip in the robot's tool frame (4x4, mm); null: seed Eq. 4.3 (session), the tool frame (phantom)"),
+    ] = None
     registration: dict[str, Any] | None = None
     still_tolerance_mm: Annotated[float, Ge(0), Unit("mm"), Doc("tip motion during an acquisition")] = 0.2
     material_tolerance_mm: Annotated[float, Ge(0), Unit("mm"), Doc("reach of a material's surface")] = 0.5
     min_signal_counts: Annotated[float, Ge(0), Unit("counts"), Doc("weaker spectra place no marker")] = 200.0
     igtl_port: int = 0
     live_view: dict[str, Any] | None = None
-    igtl_max_body_bytes: Annotated[int, Ge(1), Unit("bytes")] = DEFAULT_MAX_BODY_BYTES
+    igtl_max_body_bytes: Annotated[
+        int, Ge(1), Unit("bytes"), Doc("an incoming OpenIGTLink message declaring a larger body drops its client")
+    ] = DEFAULT_MAX_BODY_BYTES
 
     def check_relations(self) -> None:
         check_port("igtl_port", self.igtl_port)

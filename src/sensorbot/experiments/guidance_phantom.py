@@ -70,7 +70,7 @@ class GuidancePhantom(GuidanceRig, Experiment):
         "task.registration": "registration",
     }
 
-    plan: dict[str, Any] | None = None
+    plan: Annotated[dict[str, Any] | None, Doc("scan plan; null: the phantom's own plan")] = None
     velocity_limits: list[float] | None = None
     settle_s: Annotated[float, Ge(0), Unit("s"), Doc("time at the target before it counts as reached")] = 0.05
     touch_noise_mm: Annotated[float, Ge(0), Unit("mm"), Doc("localisation error of each fiducial touch")] = 0.1

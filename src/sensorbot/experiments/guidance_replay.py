@@ -40,11 +40,11 @@ class GuidanceReplay(Experiment):
 
     nodes: ClassVar[dict[str, str]] = {}
 
-    session: str | None = None
-    run_id: str | None = None
-    igtl_port: int | None = None
+    session: Annotated[str | None, Doc("a recorded session folder; or give run_id")] = None
+    run_id: Annotated[str | None, Doc("an MLflow run whose artifacts hold session/")] = None
+    igtl_port: Annotated[int | None, Doc("stream the replay to OpenIGTLink on this port; null: no streaming")] = None
     speed: Annotated[float, Gt(0), Doc("x the recorded pace; null: as fast as possible")] | None = None
-    step: bool = False
+    step: Annotated[bool, Doc("start paused; each Step on the live view's page plays up to the next spectrum")] = False
     live_view: dict[str, Any] | None = None
 
     def check_relations(self) -> None:

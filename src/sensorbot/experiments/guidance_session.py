@@ -104,8 +104,12 @@ class GuidanceSession(GuidanceRig, Experiment):
         "task.registration": "registration",
     }
 
-    targets_mm: list[list[float]] | None = None
-    trigger: Literal["pedal", "scripted"] = "pedal"
+    targets_mm: Annotated[
+        list[list[float]] | None, Doc("scan targets in image coordinates, mm; null: each object's centre")
+    ] = None
+    trigger: Annotated[
+        Literal["pedal", "scripted"], Doc("pedal presses, or API-call triggers at the scripted rest times")
+    ] = "pedal"
     move_s: Annotated[float, Gt(0), Unit("s"), Doc("scripted move between touches")] = 0.4
     rest_s: Annotated[float, Gt(0), Unit("s"), Doc("scripted rest at a touch")] = 0.5
     acquisition_s: Annotated[float, Gt(0), Unit("s"), Doc("integration of one spectrum, < rest_s")] = 0.15

@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import logging
 from dataclasses import field
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 import pandas as pd
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.instrument.instruments import GroupCalibration, calibrate_groups, store
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
 from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings
@@ -43,7 +43,9 @@ class InstrumentCalibration(Experiment):
     srm: dict[str, Any] | None = None
     wavenumber: WavenumberSettings | None = None
     intensity: IntensitySettings | None = None
-    share_wavenumber: bool = True
+    share_wavenumber: Annotated[
+        bool, Doc("a group without Neon takes another optical path's of the same instrument")
+    ] = True
     store: str | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:

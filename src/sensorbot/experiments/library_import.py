@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.library import SpectralLibrary
 
 log = logging.getLogger(__name__)
@@ -30,9 +30,9 @@ class LibraryImport(Experiment):
     rerun_isolated = ("task.url",)
 
     url: str | None = None
-    on_duplicate: Literal["skip", "error"] = "skip"
-    note: str | None = None
-    raw_axes: bool = True
+    on_duplicate: Annotated[Literal["skip", "error"], Doc("what a content-hash duplicate does")] = "skip"
+    note: Annotated[str | None, Doc("stored as metadata import_note")] = None
+    raw_axes: Annotated[bool, Doc("keep each file's own axis (datasets that read files)")] = True
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         dataset = ctx.build("dataset")

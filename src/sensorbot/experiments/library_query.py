@@ -8,11 +8,11 @@ source files, or (``copy_to``) of local two-column copies written by the query, 
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.registry import EXPERIMENT
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.export import export_wide, write_spectrum_files
 from sensorbot.spectra.groups import Group, save_groups
 from sensorbot.spectra.readers.base import resolve_path
@@ -31,9 +31,9 @@ class LibraryQuery(Experiment):
         "dataset": "dataset",
     }
 
-    export: Literal["tsv", "csv", "none"] = "tsv"
-    group: str | None = None
-    copy_to: str | None = None
+    export: Annotated[Literal["tsv", "csv", "none"], Doc("table of the matches")] = "tsv"
+    group: Annotated[str | None, Doc("also save the matches as a group file (groups.yaml) of this name")] = None
+    copy_to: Annotated[str | None, Doc("folder for two-column copies of the matches (run: the run directory)")] = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         data = ctx.build("dataset").load()

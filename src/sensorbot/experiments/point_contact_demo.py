@@ -20,7 +20,7 @@ from sensorbot.calibration.simulation import configurations_reaching
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.kinematics.dh import Link, link_transforms
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.declare import Ge, Unit, declared
+from sensorbot.registry.declare import Doc, Ge, Unit, declared
 
 # Seed §5.3.4.1: the two printed configurations (rad) and Tables 5.1 (calibrated, m) and 5.3 (m).
 SEED_CONFIGURATIONS = [
@@ -43,8 +43,12 @@ class PointContactDemo(Experiment):
 
     loop_closing: dict[str, float] | None = None
     n_configurations: Annotated[int, Ge(1)] = 30
-    initial_length_error_mm: Annotated[float, Ge(0), Unit("mm")] = 30.0
-    initial_angle_error_rad: Annotated[float, Ge(0), Unit("rad")] = 0.03
+    initial_length_error_mm: Annotated[
+        float, Ge(0), Unit("mm"), Doc("the initial model's lengths are off by up to this")
+    ] = 30.0
+    initial_angle_error_rad: Annotated[
+        float, Ge(0), Unit("rad"), Doc("the initial model's angles are off by up to this")
+    ] = 0.03
     min_separation_mm: Annotated[float, Ge(0), Unit("mm")] = 10.0
 
     def check_relations(self) -> None:

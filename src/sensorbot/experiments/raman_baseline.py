@@ -51,7 +51,9 @@ class RamanBaseline(Experiment):
     stop: Annotated[float, Unit("cm⁻¹")] = 3400.0
     step: Annotated[float, Gt(0), Unit("cm⁻¹")] = 2.0
     mode: str = "interpolate"
-    leaks: Literal["exclude", "keep"] = "exclude"
+    leaks: Annotated[
+        Literal["exclude", "keep"], Doc("test spectra that are copies of training spectra (RaMPP has two)")
+    ] = "exclude"
     leak_tolerance: Annotated[float, Ge(0), Doc("relative distance below which two spectra are copies")] = (
         DEFAULT_TOLERANCE
     )

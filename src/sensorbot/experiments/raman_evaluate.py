@@ -10,12 +10,12 @@ predictions with confidence (``predictions.tsv``), pie charts per group (Figure 
 from __future__ import annotations
 
 import logging
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.reporting import build_pipeline, component_title, log_evaluation, log_nested
 from sensorbot.registry import EXPERIMENT
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.classification import Selection, evaluate
 from sensorbot.spectra.evaluation.folds import Evaluator
 from sensorbot.spectra.evaluation.nested import NestedEvaluator
@@ -42,7 +42,9 @@ class RamanEvaluate(Selection, Experiment):
         "evaluator": "evaluator",
     }
 
-    fast: bool = True
+    fast: Annotated[bool, Doc("exact shortcuts (Gram-matrix fold PCA, batched MLP); false: plain per-fold refits")] = (
+        True
+    )
 
     def evaluator(self, ctx: RunContext) -> Evaluator:
         return ctx.build("evaluator")

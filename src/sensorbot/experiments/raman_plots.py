@@ -24,7 +24,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from omegaconf import OmegaConf
@@ -32,7 +32,7 @@ from omegaconf import OmegaConf
 from sensorbot.experiments.base import Experiment, RunContext
 from sensorbot.experiments.reporting import build_pipeline, save_figure
 from sensorbot.registry import EXPERIMENT, ConfigError
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.classification import Selection, evaluate, preprocess_once
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.plots.base import GroupColors, Plot, PlotInputs, PlotSkipped
@@ -173,7 +173,10 @@ class RamanPlots(Selection, Experiment):
         "plot": "plots",
     }
 
-    colors: dict[str, str] | None = None
+    colors: Annotated[
+        dict[str, str] | None,
+        Doc("e.g. {Normal: tab:green, Karzinom: tab:red}; other groups get stable palette colours"),
+    ] = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
         plots = build_plots(ctx)

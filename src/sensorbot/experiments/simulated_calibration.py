@@ -140,10 +140,14 @@ class SimulatedCalibration:
         "registration": "registration",
     }
 
-    protocols: dict[str, dict[str, int]] | None = None
+    protocols: Annotated[
+        dict[str, dict[str, int]] | None, Doc("per robot label: {fixed_points: n, configurations_per_point: m}")
+    ] = None
     fixed_points: Annotated[int, Ge(1), Doc("fixed points; default: seed Table 5.5 for the robot")] | None = None
     configurations_per_point: Annotated[int, Ge(1), Doc("default: seed Table 5.5 for the robot")] | None = None
-    fixed_points_mm: list[list[float]] | None = None
+    fixed_points_mm: Annotated[
+        list[list[float]] | None, Doc("[[x, y, z], ...] in the true base frame, mm; overrides fixed_points")
+    ] = None
     n_registration_points: Annotated[int, Ge(3), Doc("random configurations the registration touches")] = 7
     n_evaluation_configurations: Annotated[int, Ge(2), Doc("noise-free configurations evaluated")] = 1000
     min_separation_mm: Annotated[float, Ge(0), Unit("mm"), Doc("least distance between fixed points")] = 10.0

@@ -18,12 +18,12 @@ per fold instead. Spectra that fail preprocessing are dropped from the evaluatio
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 from sensorbot.registry import ConfigError
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.binning import resample
 from sensorbot.spectra.evaluation.engine import CrossValidation, cross_validate
 from sensorbot.spectra.evaluation.folds import Evaluator, Fold
@@ -39,11 +39,19 @@ class Selection:
     """Which spectra and which labels an experiment uses (see the module docstring): the parameters every
     spectra experiment shares, declared once; an experiment inherits them."""
 
-    select: dict[str, Any] | None = None
+    select: Annotated[dict[str, Any] | None, Doc("metadata filter, e.g. {water: [FW, ref]}; label selects classes")] = (
+        None
+    )
     exclude: dict[str, Any] | None = None
-    label_key: str | None = None
-    relabel: dict[str, str] | None = None
-    resample: dict[str, Any] | None = None
+    label_key: Annotated[
+        str | None, Doc("take the classes from this metadata field instead of the dataset's labels")
+    ] = None
+    relabel: Annotated[
+        dict[str, str] | None, Doc("rename or merge classes, e.g. {Adenom: abnormal, Karzinom: abnormal}")
+    ] = None
+    resample: Annotated[
+        dict[str, Any] | None, Doc("{start, stop, step, mode} in cm^-1: bin to a common axis first")
+    ] = None
 
     def selected(self, data: SpectralSet, where: str = "task") -> SpectralSet:
         """The selected spectra with their (re)labels, on the common axis if ``resample`` is set."""
