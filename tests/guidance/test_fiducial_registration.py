@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 from sksurgerycore.algorithms.errors import compute_fre, compute_tre_from_fle
 from sksurgerycore.algorithms.procrustes import orthogonal_procrustes
 
-from sensorbot.guidance.fiducial_registration import (
+from sensorbot.guidance.fiducial import (
     FiducialRegistration,
     fit_fiducials,
     pivot_calibration,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sensorbot.spectra.model import SpectralSet
-from sensorbot.spectra.peaks import gaussian_lorentzian
+from sensorbot.spectra.peak_characterization import gaussian_lorentzian
 
 AXIS = np.arange(400.0, 1800.0, 2.0)
 BASE_PEAKS = [(1.0, 1004.0, 6.0, 0.5), (0.7, 1450.0, 12.0, 0.4), (0.9, 1655.0, 15.0, 0.6)]

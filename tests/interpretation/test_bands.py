@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from sensorbot.registry import ANALYSIS, ConfigError, build
-from sensorbot.spectra.bands import COLUMNS, DEFAULT_TABLE, BandTable
+from sensorbot.spectra.band_lookup import COLUMNS, DEFAULT_TABLE, BandTable
 
 HEADER = ",".join(COLUMNS)
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from sensorbot.registry import ANALYSIS, ConfigError, build
-from sensorbot.spectra.discriminate import contiguous_runs, significant_peaks
-from sensorbot.spectra.peaks import PeakCharacterization
+from sensorbot.spectra.discriminating_regions import contiguous_runs, significant_peaks
+from sensorbot.spectra.peak_characterization import PeakCharacterization
 
 from .conftest import AXIS, BAND, group_pair
 

@@ -7,8 +7,8 @@ import pytest
 from scipy import signal, stats
 
 from sensorbot.registry import ANALYSIS, DATASET, ConfigError, build
-from sensorbot.spectra.bands import BandLookup
-from sensorbot.spectra.peaks import PeakCharacterization, gaussian_lorentzian, recorded_maxima
+from sensorbot.spectra.band_lookup import BandLookup
+from sensorbot.spectra.peak_characterization import PeakCharacterization, gaussian_lorentzian, recorded_maxima
 
 # a, c (cm^-1), w (HWHM, cm^-1), r; well separated so neighbours' tails hardly reach each other's region
 KNOWN = [(1.0, 600.3, 6.0, 0.3), (0.6, 1001.0, 4.0, 0.8), (0.8, 1300.6, 10.0, 0.5), (0.45, 1655.2, 8.0, 0.15)]

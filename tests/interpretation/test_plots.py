@@ -13,7 +13,7 @@ from sensorbot.experiments.base import RunContext
 from sensorbot.experiments.reporting import log_evaluation_plots
 from sensorbot.registry import ANALYSIS, PLOT, build
 from sensorbot.spectra.model import SpectralSet
-from sensorbot.spectra.peaks import PeakCharacterization
+from sensorbot.spectra.peak_characterization import PeakCharacterization
 from sensorbot.spectra.plots.base import GroupColors, PlotInputs, PlotSkipped
 
 from .conftest import group_pair

@@ -20,7 +20,7 @@ from sensorbot.experiments.base import RunContext
 from sensorbot.experiments.raman_plots import RamanPlots, build_plots, prepare_inputs, render_plots
 from sensorbot.registry import EXPERIMENT
 from sensorbot.registry.declare import Doc, Ge, Unit, declared
-from sensorbot.spectra.discriminate import significant_peaks, two_groups
+from sensorbot.spectra.discriminating_regions import significant_peaks, two_groups
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.plots.base import GroupColors
 

@@ -2,7 +2,7 @@
 
 With a tracker driver that can place its tools (the emulated Polaris' ``SIMPOSE``), :func:`augment`
 pivots the camera about its tip resting in the first fiducial's divot (tip offset by
-:func:`~sensorbot.guidance.fiducial_registration.pivot_calibration`), touches every fiducial with the
+:func:`~sensorbot.guidance.fiducial.pivot_calibration`), touches every fiducial with the
 calibrated tip to register the tracker to the image, then renders the phantom from the true camera pose
 and draws the phantom model and the classification markers over it from the tracked pose
 (:mod:`sensorbot.guidance.ar_overlay`): what the overlay shows is the error of the whole tracked chain.
@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sensorbot.guidance.ar_overlay import Camera, look_at, overlay_figure, project, render_frame
-from sensorbot.guidance.fiducial_registration import pivot_calibration
+from sensorbot.guidance.fiducial import pivot_calibration
 from sensorbot.guidance.rig import pose_from_node, quaternion_wxyz
 from sensorbot.registry import ConfigError
 

@@ -119,11 +119,12 @@ class PlotInputs:
     ``raw``: the same spectra before preprocessing (same rows; possibly another axis) or None;
     ``providers``: name → zero-argument callable computing an optional result on first use. Names used by
     the built-in plots: ``evaluation`` (``(truth, predicted)`` label arrays), ``peaks``
-    (:class:`~sensorbot.spectra.peaks.PeakResult` of the group means), ``peak_analysis`` (the
-    :class:`~sensorbot.spectra.peaks.PeakCharacterization` component), ``regions``
-    (:class:`~sensorbot.spectra.discriminate.RegionResult`), ``significant_peaks`` (the table of
-    :func:`~sensorbot.spectra.discriminate.significant_peaks`), ``bands`` (a
-    :class:`~sensorbot.spectra.bands.BandLookup`), ``background`` (callable ``rows -> (axis, input, background)``).
+    (:class:`~sensorbot.spectra.peak_characterization.PeakResult` of the group means), ``peak_analysis`` (the
+    :class:`~sensorbot.spectra.peak_characterization.PeakCharacterization` component), ``regions``
+    (:class:`~sensorbot.spectra.discriminating_regions.RegionResult`), ``significant_peaks`` (the table of
+    :func:`~sensorbot.spectra.discriminating_regions.significant_peaks`), ``bands`` (a
+    :class:`~sensorbot.spectra.band_lookup.BandLookup`), ``background`` (callable
+    ``rows -> (axis, input, background)``).
     A provider may raise :class:`PlotSkipped` to say why it cannot deliver.
     """
 

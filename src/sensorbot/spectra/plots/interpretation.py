@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 
 from sensorbot.registry import PLOT
 from sensorbot.registry.declare import Doc, Unit, declared
-from sensorbot.spectra.discriminate import significant_peaks
+from sensorbot.spectra.discriminating_regions import significant_peaks
 from sensorbot.spectra.plots.base import (
     INTENSITY_LABEL,
     VALID_START_CM,

@@ -3,8 +3,9 @@
 The seed codes the first group as 0 and the second as 1, regresses that response on the intensities with
 partial least squares (seed §2.2.2.1; scikit-learn's ``PLSRegression`` here) and takes the wavenumbers
 whose regression coefficients exceed a chosen threshold as the discriminating regions. Combined with the
-peak characterization (:mod:`sensorbot.spectra.peaks`) and the band table (:mod:`sensorbot.spectra.bands`)
-this names the most significant peaks and the components that may cause them (Fig. 3.7).
+peak characterization (:mod:`sensorbot.spectra.peak_characterization`) and the band table
+(:mod:`sensorbot.spectra.band_lookup`) this names the most significant peaks and the components that may
+cause them (Fig. 3.7).
 
 The threshold is ``relative`` (a fraction of the largest absolute coefficient, default 0.5) or
 ``absolute`` (in coefficient units: response per intensity unit). A positive coefficient means that a
@@ -24,9 +25,9 @@ from sklearn.cross_decomposition import PLSRegression
 
 from sensorbot.registry import ANALYSIS, ConfigError
 from sensorbot.registry.declare import Doc, Ge, Unit, declared
-from sensorbot.spectra.bands import BandLookup
+from sensorbot.spectra.band_lookup import BandLookup
 from sensorbot.spectra.model import SpectralSet
-from sensorbot.spectra.peaks import PeakCharacterization, PeakResult
+from sensorbot.spectra.peak_characterization import PeakCharacterization, PeakResult
 
 log = logging.getLogger(__name__)
 
