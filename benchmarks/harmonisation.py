@@ -43,6 +43,7 @@ from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import DATASET, EVALUATOR, EXPERIMENT, build
+from sensorbot.registry.declared_defaults import declared_defaults, load_option
 from sensorbot.spectra.instrument.instruments import calibrate_groups, group_name
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
 from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings, fit_line
@@ -64,7 +65,9 @@ def bands(axis: np.ndarray, y: np.ndarray, centres: np.ndarray = ASTM_E1840) -> 
 
 
 def calibration_task() -> dict[str, Any]:
-    return yaml.safe_load((REPO / "conf" / "experiment" / "instrument_calibration.yaml").read_text())["task"]
+    """The task node of ``experiment=instrument_calibration`` as composed: declared defaults, then the file's values."""
+    own = yaml.safe_load((REPO / "conf" / "experiment" / "instrument_calibration.yaml").read_text())["task"]
+    return declared_defaults("experiment", "instrument_calibration") | own
 
 
 def calibrate(spectra: list) -> tuple[dict, float]:
@@ -200,11 +203,11 @@ def intensity_part(spectra: list, groups: dict) -> None:
 
 def nested_part(space: dict[str, Any] | None) -> None:
     experiment = yaml.safe_load((REPO / "conf" / "experiment" / "raman_nested_mouse_colon.yaml").read_text())
-    evaluator = yaml.safe_load((REPO / "conf" / "evaluator" / "nested_mouse_colon.yaml").read_text())
+    evaluator = load_option(REPO / "conf" / "evaluator" / "nested_mouse_colon.yaml")
     if space is not None:
         evaluator["space"] = space
-    feature = yaml.safe_load((REPO / "conf" / "feature" / "pca.yaml").read_text()) | experiment.get("feature", {})
-    classifier = yaml.safe_load((REPO / "conf" / "classifier" / "lda.yaml").read_text())
+    feature = load_option(REPO / "conf" / "feature" / "pca.yaml") | experiment.get("feature", {})
+    classifier = load_option(REPO / "conf" / "classifier" / "lda.yaml")
     from sensorbot.experiments.reporting import log_nested
     from sensorbot.spectra.classification import Selection
 
@@ -246,12 +249,12 @@ def nested_part(space: dict[str, Any] | None) -> None:
 def rampp_part() -> None:
     print(f"\n== RaMPP fresh water + references -> sea water ({load()})")
     experiment = yaml.safe_load((REPO / "conf" / "experiment" / "raman_evaluate_rampp.yaml").read_text())
-    evaluator = yaml.safe_load((REPO / "conf" / "evaluator" / "rampp_water.yaml").read_text())
+    evaluator = load_option(REPO / "conf" / "evaluator" / "rampp_water.yaml")
     preprocess = yaml.safe_load((REPO / "conf" / "preprocess" / "snv.yaml").read_text())
-    feature = yaml.safe_load((REPO / "conf" / "feature" / "pca.yaml").read_text())
+    feature = load_option(REPO / "conf" / "feature" / "pca.yaml")
     task = {"name": "raman_evaluate", "resample": experiment["task"]["resample"]}
     for name in ("lda", "svm", "mlp"):
-        classifier = yaml.safe_load((REPO / "conf" / "classifier" / f"{name}.yaml").read_text())
+        classifier = load_option(REPO / "conf" / "classifier" / f"{name}.yaml")
         cfg = {
             "dataset": {"name": "rampp"},
             "preprocess": preprocess,

@@ -1,4 +1,7 @@
 # Multinomial logistic regression; C is the inverse L2 regularisation strength.
+# The parameters not set here keep their declared defaults (sensorbot-list classifier); classifier.<key>=... sets any.
+defaults:
+  - /declared/classifier/logistic@_here_
+  - _self_
+
 name: logistic
-C: 1.0
-max_iter: 1000

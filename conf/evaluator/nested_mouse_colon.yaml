@@ -1,6 +1,11 @@
 # Nested cross-validation on the mouse colon data: leave one mouse out outside; inside every outer fold the
 # search space below is tuned on 5 grouped folds of that fold's training mice (no mouse on both sides), and
 # the best candidate (inner balanced accuracy) predicts the held-out mouse. See src/.../evaluation/nested.py.
+# The parameters not set here keep their declared defaults (sensorbot-list evaluator); evaluator.<key>=... sets any.
+defaults:
+  - /declared/evaluator/nested@_here_
+  - _self_
+
 name: nested
 outer:
   name: leave_one_group_out
@@ -10,10 +15,6 @@ inner:
   key: mouse
   n_splits: 5
   seed: 0
-search: grid            # every combination below; `optuna` samples n_trials of them per outer fold instead
-n_trials: 20
-metric: balanced_accuracy
-report_non_nested: true # also score every candidate on the outer folds: the best is the non-nested figure
 space:
   # The steps of conf/experiment/raman_nested_mouse_colon.yaml: 0 derivative, 1 baseline, 2 normalisation.
   preprocess.steps.0.deriv: [0, 1]

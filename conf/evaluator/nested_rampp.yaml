@@ -2,6 +2,11 @@
 # test sea water); the number of PCA components and the classifier are chosen on 3 stratified folds of the
 # training spectra only, then scored on sea water.
 #   sensorbot experiment=raman_evaluate_rampp evaluator=nested_rampp
+# The parameters not set here keep their declared defaults (sensorbot-list evaluator); evaluator.<key>=... sets any.
+defaults:
+  - /declared/evaluator/nested@_here_
+  - _self_
+
 name: nested
 outer:
   name: split
@@ -12,9 +17,6 @@ inner:
   name: stratified_kfold
   n_splits: 3
   seed: 0
-search: grid
-metric: balanced_accuracy
-report_non_nested: true
 space:
   feature.n_components: [10, 25]
   classifier:

@@ -4,7 +4,7 @@
 # RMSE, peak-area error and (real data) negative area. Needs pybaselines for the peer methods (test extra).
 defaults:
   - /dataset: ramanchada2
-  - /task_defaults/background_benchmark@task
+  - /declared/experiment/background_benchmark@task
   - _self_
 
 task:

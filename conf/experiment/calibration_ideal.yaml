@@ -8,7 +8,7 @@ defaults:
   - /robot@initial_robot: ${robot}_perturbed
   - /calibration: fixed_point_lm
   - /registration: similarity_nm
-  - /task_defaults/calibration_ideal@task
+  - /declared/experiment/calibration_ideal@task
   - _self_
 task:
   name: calibration_ideal

@@ -8,7 +8,7 @@ defaults:
   - /robot@initial_robot: ${robot}_perturbed
   - /calibration: fixed_point_lm
   - /registration: similarity_nm
-  - /task_defaults/calibration_noisy@task
+  - /declared/experiment/calibration_noisy@task
   - _self_
 task:
   name: calibration_noisy

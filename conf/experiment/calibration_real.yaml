@@ -9,7 +9,7 @@ defaults:
   - /robot: microscribe_g2x
   - /calibration: fixed_point_lm
   - /registration: similarity_nm
-  - /task_defaults/calibration_real@task
+  - /declared/experiment/calibration_real@task
   - _self_
 task:
   name: calibration_real

@@ -6,7 +6,7 @@
 defaults:
   - /robot: microscribe_g2x
   - /calibration: fixed_point_lm
-  - /task_defaults/calibration_real_loo@task
+  - /declared/experiment/calibration_real_loo@task
   - _self_
 task:
   name: calibration_real_loo

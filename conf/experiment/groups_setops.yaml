@@ -4,7 +4,7 @@
 #   sensorbot experiment=groups_setops task.save_to=runs/groups.yaml    # then dataset=group_file uses it
 defaults:
   - /dataset: text_folder
-  - /task_defaults/groups_setops@task
+  - /declared/experiment/groups_setops@task
   - _self_
 
 task:

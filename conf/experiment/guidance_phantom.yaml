@@ -14,7 +14,7 @@ defaults:
   - /device@devices.robot: aesop        # driver settings; the url is the emulator's
   - /device@devices.spectrometer: verax
   - /device@devices.tracker: polaris
-  - /task_defaults/guidance_phantom@task
+  - /declared/experiment/guidance_phantom@task
   - _self_
 
 # Preprocessing of the in-run classifier (the acquired spectra are raw dark-corrected counts).

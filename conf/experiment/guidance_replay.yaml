@@ -7,7 +7,7 @@
 #   sensorbot experiment=guidance_replay task.session=<folder> task.live_view.port=8050 task.speed=1
 #   sensorbot experiment=guidance_replay task.session=<folder> task.live_view.port=8050 task.step=true
 defaults:
-  - /task_defaults/guidance_replay@task
+  - /declared/experiment/guidance_replay@task
   - _self_
 
 task:

@@ -14,7 +14,7 @@ defaults:
   - /classifier: lda
   - /device@devices.arm: microscribe    # driver settings; the url is the emulator's
   - /device@devices.spectrometer: verax
-  - /task_defaults/guidance_session@task
+  - /declared/experiment/guidance_session@task
   - _self_
 
 preprocess:

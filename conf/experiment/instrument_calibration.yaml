@@ -5,7 +5,7 @@
 #   sensorbot experiment=instrument_calibration
 defaults:
   - /dataset: ramanchada2
-  - /task_defaults/instrument_calibration@task
+  - /declared/experiment/instrument_calibration@task
   - _self_
 
 task:

@@ -5,7 +5,7 @@
 #   sensorbot experiment=library_import dataset=text_folder 'dataset.paths=[/data/lab]' task.url=postgresql+psycopg://u@h/db
 defaults:
   - /dataset: rampp
-  - /task_defaults/library_import@task
+  - /declared/experiment/library_import@task
   - _self_
 
 task:

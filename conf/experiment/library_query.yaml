@@ -5,7 +5,7 @@
 # Any other experiment takes the same query as its input with dataset=library_query.
 defaults:
   - /dataset: library_query
-  - /task_defaults/library_query@task
+  - /declared/experiment/library_query@task
   - _self_
 
 task:

@@ -4,7 +4,7 @@
 defaults:
   - /robot: point_contact_robot
   - /calibration: point_contact_bh
-  - /task_defaults/point_contact_demo@task
+  - /declared/experiment/point_contact_demo@task
   - _self_
 task:
   name: point_contact_demo

@@ -5,7 +5,7 @@
 defaults:
   - /dataset: ramanchada2
   - /preprocess: default
-  - /task_defaults/preprocess_only@task
+  - /declared/experiment/preprocess_only@task
   - _self_
 
 task:

@@ -5,7 +5,7 @@ defaults:
   - /dataset: rampp
   - /feature: pca
   - /classifier: lda
-  - /task_defaults/raman_baseline@task
+  - /declared/experiment/raman_baseline@task
   - _self_
 
 task:

@@ -3,7 +3,7 @@
 #   sensorbot experiment=raman_classify task.model=<run id | runs:/<id>/model | path> dataset=...
 defaults:
   - /dataset: rampp
-  - /task_defaults/raman_classify@task
+  - /declared/experiment/raman_classify@task
   - _self_
 
 task:

@@ -12,7 +12,7 @@ defaults:
   - /analysis@peaks: peak_characterization
   - /analysis@bands: band_lookup
   - /plot: discriminate
-  - /task_defaults/raman_discriminate@task
+  - /declared/experiment/raman_discriminate@task
   - _self_
 
 preprocess:

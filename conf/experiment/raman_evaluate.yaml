@@ -10,7 +10,7 @@ defaults:
   - /feature: pca
   - /classifier: lda
   - /evaluator: rampp_water
-  - /task_defaults/raman_evaluate@task
+  - /declared/experiment/raman_evaluate@task
   - _self_
 
 task:

@@ -7,7 +7,7 @@ defaults:
   - /preprocess: none
   - /feature: pca
   - /classifier: lda
-  - /task_defaults/raman_loo@task
+  - /declared/experiment/raman_loo@task
   - _self_
 
 task:

@@ -8,7 +8,7 @@ defaults:
   - /analysis@peaks: peak_characterization
   - /analysis@bands: band_lookup
   - /plot: interpretation
-  - /task_defaults/raman_peaks@task
+  - /declared/experiment/raman_peaks@task
   - _self_
 
 task:

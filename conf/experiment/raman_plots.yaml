@@ -13,7 +13,7 @@ defaults:
   - /analysis@discriminate: discriminating_regions
   - /analysis@bands: band_lookup
   - /plot: standard
-  - /task_defaults/raman_plots@task
+  - /declared/experiment/raman_plots@task
   - _self_
 
 task:

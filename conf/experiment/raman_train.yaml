@@ -6,7 +6,7 @@ defaults:
   - /preprocess: none
   - /feature: pca
   - /classifier: lda
-  - /task_defaults/raman_train@task
+  - /declared/experiment/raman_train@task
   - _self_
 
 task:

@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import skops.io
-import yaml
 from sklearn.decomposition import PCA
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
 
 from sensorbot.registry import CLASSIFIER, FEATURE, ConfigError, build
+from sensorbot.registry.declared_defaults import load_option
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -73,8 +73,8 @@ def test_lda_classification_scores_rank_like_predict() -> None:
 def test_conf_files_build() -> None:
     for group, registry in (("classifier", CLASSIFIER), ("feature", FEATURE)):
         for path in sorted((REPO / "conf" / group).glob("*.yaml")):
-            build(registry, yaml.safe_load(path.read_text()), where=group, source=str(path))
-    assert yaml.safe_load((REPO / "conf/classifier/knn.yaml").read_text())["n_neighbors"] == 1
+            build(registry, load_option(path), where=group, source=str(path))
+    assert load_option(REPO / "conf/classifier/knn.yaml")["n_neighbors"] == 1
 
 
 @pytest.mark.parametrize("classifier", ["lda", "knn"])

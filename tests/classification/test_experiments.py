@@ -8,17 +8,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError, build
+from sensorbot.registry.declared_defaults import load_option
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def conf(group: str, option: str) -> dict:
-    return yaml.safe_load((REPO / "conf" / group / f"{option}.yaml").read_text())
+    return load_option(REPO / "conf" / group / f"{option}.yaml")
 
 
 def context(tmp_path: Path, **nodes: object) -> RunContext:

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import yaml
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from sensorbot.registry import EXPERIMENT, REGISTRIES, ConfigError, build
+from sensorbot.registry.declared_defaults import load_option
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
@@ -60,7 +60,7 @@ def test_every_experiment_composes_and_its_task_and_components_build(experiment:
 
 @pytest.mark.parametrize("path", GROUP_FILES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_every_group_file_is_yaml_and_its_component_builds(path: Path) -> None:
-    node = yaml.safe_load(path.read_text())
+    node = load_option(path) if path.read_text().strip() else None
     assert node is None or isinstance(node, dict), f"{path}: top level must be a mapping"
     kind = GROUP_KIND.get(path.parent.name)
     source = str(path.relative_to(CONF.parent))

@@ -51,7 +51,8 @@ def test_experiment_files_state_only_what_differs_from_the_declared_defaults(exp
         name = str(compose([f"experiment={experiment}"]).task.name)
     else:
         name = task["name"]
-        assert f"/task_defaults/{name}@task" in raw.defaults, f"{experiment}.yaml does not start from its defaults"
+        start = f"/declared/experiment/{name}@task"
+        assert start in raw.defaults, f"{experiment}.yaml does not start from its declared defaults ({start})"
     entry = EXPERIMENT.entry(name)
     defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
 
@@ -63,6 +64,27 @@ def test_experiment_files_state_only_what_differs_from_the_declared_defaults(exp
         if k in defaults and plain(v) == plain(defaults[k]) and isinstance(v, bool) == isinstance(defaults[k], bool)
     ]  # fmt: skip
     assert not restated, f"conf/experiment/{experiment}.yaml restates the declared defaults of task keys {restated}"
+
+
+# config groups named like the registry kind of their options
+GROUPS = ("classifier", "dataset", "feature", "evaluator", "calibration", "registration", "device", "analysis")
+GROUP_OPTIONS = sorted(p for group in GROUPS for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", GROUP_OPTIONS, ids=lambda p: f"{p.parent.name}/{p.stem}")
+def test_group_files_state_only_what_differs_from_the_declared_defaults(path: Path) -> None:
+    import ast
+
+    from sensorbot.registry import REGISTRIES
+
+    node = OmegaConf.to_container(OmegaConf.load(path))
+    kind = path.parent.name
+    entry = REGISTRIES[kind].entry(node["name"])
+    defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
+    restated = [k for k, v in node.items() if k in defaults and v == defaults[k] and type(v) is type(defaults[k])]
+    assert not restated, f"{path.parent.name}/{path.name} restates the declared defaults of {restated}"
+    if len(node) > 2 or set(defaults) - set(node):
+        assert f"/declared/{kind}/{node['name']}@_here_" in node.get("defaults", []), path
 
 
 def test_a_task_key_the_file_does_not_list_is_set_and_checked_from_the_command_line() -> None:

@@ -10,6 +10,7 @@ from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import DATASET, EXPERIMENT, build
+from sensorbot.registry.declared_defaults import load_option
 from sensorbot.spectra.export import export_wide, read_wide
 from sensorbot.spectra.groups import load_groups
 
@@ -45,7 +46,7 @@ def test_plain_matrix_export(tmp_path, rampp):
 
 
 def conf(name):
-    return OmegaConf.to_container(OmegaConf.load(REPO_ROOT / "conf" / name))
+    return load_option(REPO_ROOT / "conf" / name)
 
 
 def run_experiment(tmp_path, task, dataset):

@@ -10,8 +10,8 @@ Unlike ``hydra.searchpath`` on the command line, a plugin-added folder is visibl
 sweeps (Hydra issue 1942). A lab option named like a built-in one would shadow it silently, so that
 is refused with an error naming the package and the file.
 
-The plugin also adds the experiments' declared task defaults (:mod:`sensorbot.registry.task_defaults`),
-so that every experiment file can start its task from them.
+The plugin also adds the components' declared defaults (:mod:`sensorbot.registry.declared_defaults`),
+so that every config file can start its node from them.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from hydra.core.config_search_path import ConfigSearchPath
 from hydra.plugins.search_path_plugin import SearchPathPlugin
 
 from sensorbot.paths import CONF_DIR
-from sensorbot.registry.task_defaults import SCHEME, TaskDefaultsSource
+from sensorbot.registry.declared_defaults import SCHEME, DeclaredDefaultsSource
 
 ENTRY_POINT_GROUP = "sensorbot.conf"
 BUILTIN_CONF = CONF_DIR
@@ -60,7 +60,7 @@ def check_no_shadowing(name: str, folder: Path, builtin: Path = BUILTIN_CONF) ->
             )
 
 
-__all__ = ["LabConfCollision", "SensorbotSearchPathPlugin", "TaskDefaultsSource"]
+__all__ = ["LabConfCollision", "SensorbotSearchPathPlugin", "DeclaredDefaultsSource"]
 
 
 class SensorbotSearchPathPlugin(SearchPathPlugin):

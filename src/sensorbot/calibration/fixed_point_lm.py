@@ -202,11 +202,18 @@ class FixedPointLM(LeastSquaresStop, Calibrator):
     angle_bound_rad: Annotated[float, Gt(0), Unit("rad"), Doc("half-width of the box around the initial angles")] = 0.6
     zero_tolerance: Annotated[float, Ge(0), Doc("relative column norm of an unidentifiable parameter")] = 1e-9
     rank_tolerance: Annotated[float, Ge(0), Doc("pivot |R_kk|/|R_00| below which a parameter is dependent")] = 1e-6
-    solution: Literal["minimum_change", "identifiable_subset"] = "minimum_change"
+    solution: Annotated[
+        Literal["minimum_change", "identifiable_subset"],
+        Doc("among equally good fits the one closest to the initial model, or only the QR-selected parameters"),
+    ] = "minimum_change"
     prior_sigma_mm: Annotated[float, Gt(0), Unit("mm"), Doc("directions known worse than this stay initial")] = 10.0
-    scale_gauge: Literal["auto", "none"] = "auto"
+    scale_gauge: Annotated[
+        Literal["auto", "none"], Doc("hold the size of robots without a prismatic joint (registration scales)")
+    ] = "auto"
     scale_gauge_weight: Annotated[float, Ge(0), Doc("weight of the size-holding residual")] = 1.0
-    weighting: Literal["none", "joint_noise"] = "joint_noise"
+    weighting: Annotated[
+        Literal["none", "joint_noise"], Doc("whiten deviations by the joint noise; none: plain deviations")
+    ] = "joint_noise"
     revolute_noise_rad: Annotated[float, Gt(0), Unit("rad"), Doc("uniform revolute joint noise half-width")] = 1e-3
     prismatic_noise_mm: Annotated[float, Gt(0), Unit("mm"), Doc("uniform prismatic joint noise half-width")] = 1.0
     min_passes: Annotated[int, Ge(1), Doc("re-weight and re-solve at least this often")] = 3

@@ -173,7 +173,7 @@ class BandLookup:
     bands of these categories (e.g. ``[protein, lipid, nucleic_acid]`` for tissue; None = all).
     """
 
-    path: INPUT_PATH | None = None
+    path: Annotated[INPUT_PATH | None, Doc("band table; null: the shipped table")] = None
     extra_paths: list[INPUT_PATH] | None = None
     tolerance_cm: Annotated[float, Ge(0), Unit("cm⁻¹"), Doc("largest peak-to-band distance that matches")] = 8.0
     categories: Annotated[list[str] | None, Doc("band categories kept; null = all")] = None

@@ -134,7 +134,10 @@ class DiscriminatingRegions:
     groups: Annotated[dict[str, list[str]] | None, Doc("two group names -> their labels; null = the two labels")] = None
     n_components: Annotated[int, Ge(1), Doc("PLS latent variables")] = 2
     threshold: Annotated[float, Ge(0), Doc("coefficient threshold; <= 1 when relative")] = 0.5
-    threshold_mode: Literal["relative", "absolute"] = "relative"
+    threshold_mode: Annotated[
+        Literal["relative", "absolute"],
+        Doc("relative: fraction of the largest |coefficient|; absolute: coefficient units"),
+    ] = "relative"
     scale: Annotated[bool, Doc("standardise every wavenumber before the regression")] = False
     min_width_cm: Annotated[float, Ge(0), Unit("cm⁻¹"), Doc("narrower regions are dropped")] = 0.0
 

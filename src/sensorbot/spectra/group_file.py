@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 from sensorbot.registry import DATASET
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.groups import GroupFileError, load_groups
 from sensorbot.spectra.model import SpectralSet
 
@@ -20,9 +20,11 @@ class GroupFileDataset:
     """
 
     path: str
-    groups: list[str] | None = None
+    groups: Annotated[list[str] | None, Doc("names of the groups to load; null: all")] = None
     reader: str | dict[str, Any] = "auto"
-    resample: dict[str, Any] | None = None
+    resample: Annotated[
+        dict[str, Any] | None, Doc("{step, mode, coverage} (+ start, stop unless the groups share one range), cm^-1")
+    ] = None
 
     def check_relations(self) -> None:
         from sensorbot.spectra.readers.files import check_resample

@@ -23,9 +23,13 @@ class LibraryQueryDataset:
     """
 
     url: str | None = None
-    where: dict[str, Any] | None = None
-    resample: dict[str, Any] | None = None
-    label_by: str = "label"
+    where: Annotated[
+        dict[str, Any] | None, Doc("metadata filter, e.g. {water: SW, label: [PS, PE]}; null: every spectrum")
+    ] = None
+    resample: Annotated[
+        dict[str, Any] | None, Doc("{start, stop, step, mode, coverage} in cm^-1 when the matches have different axes")
+    ] = None
+    label_by: Annotated[str, Doc("metadata field used as the label")] = "label"
     limit: Annotated[int, Ge(1), Doc("at most this many spectra")] | None = None
 
     def check_relations(self) -> None:

@@ -178,11 +178,19 @@ class PeakCharacterization:
 
     window_cm: Annotated[float, Gt(0), Unit("cm⁻¹"), Doc("sliding-window width")] = 9.0
     min_height_fraction: Annotated[float, Ge(0), Lt(1), Doc("smallest peak height over the spectrum maximum")] = 0.01
-    method: Literal["nelder_mead", "least_squares", "both"] = "nelder_mead"
+    method: Annotated[
+        Literal["nelder_mead", "least_squares", "both"],
+        Doc("nelder_mead (seed), least_squares (bounded) or both (one row per method)"),
+    ] = "nelder_mead"
     skew: Annotated[bool, Doc("fit the extra skew parameter")] = False
-    baseline: Literal["none", "linear"] = "none"
+    baseline: Annotated[
+        Literal["none", "linear"],
+        Doc("none: fit the raw region (seed); linear: subtract the line through the region ends"),
+    ] = "none"
     min_points: Annotated[int, Ge(4), Unit("points"), Doc("fewest points of a fitted region; >= 5 with skew")] = 5
-    target: Literal["group_means", "spectra"] = "group_means"
+    target: Annotated[
+        Literal["group_means", "spectra"], Doc("fit the group means, or every spectrum (slow for large sets)")
+    ] = "group_means"
     max_iterations: Annotated[int, Ge(10), Doc("per fit and method")] = 4000
     min_r2: Annotated[float, Doc("fits with a lower R² are listed as poor")] = 0.9
     search_start_cm: Annotated[float | None, Unit("cm⁻¹"), Doc("start of the peak search; null = axis start")] = 150.0

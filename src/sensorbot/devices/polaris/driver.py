@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 from sensorbot.devices.link import DeviceError, LinkParameters, ProtocolError, SerialLink, open_link, with_retries
 from sensorbot.devices.ndi_rom import RomError, ToolDefinition, read_rom
@@ -29,7 +29,7 @@ from sensorbot.devices.polaris.codec import (
     encode_command,
 )
 from sensorbot.registry import DEVICE
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 
 log = logging.getLogger(__name__)
 
@@ -101,13 +101,13 @@ class PolarisTracker(LinkParameters):
     :class:`~sensorbot.devices.link.LinkParameters`.
     """
 
-    baudrate: int = 9600
-    tracking_baudrate: int = 115200
-    reply_format: Literal["bx", "tx"] = "bx"
-    report_out_of_volume: bool = False
+    baudrate: Annotated[int, Doc("baud the tracker starts at after power-up")] = 9600
+    tracking_baudrate: Annotated[int, Doc("switched to with COMM after INIT")] = 115200
+    reply_format: Annotated[Literal["bx", "tx"], Doc("binary (bx) or text (tx) transform replies")] = "bx"
+    report_out_of_volume: Annotated[bool, Doc("report out-of-volume poses (flagged) instead of MISSING")] = False
     tools: Sequence[Mapping[str, Any]] = ()
-    stale_after_s: float = 0.5
-    frame_rate_hz: float = 60.0
+    stale_after_s: Annotated[float, Doc("a tool not seen valid for this long is stale")] = 0.5
+    frame_rate_hz: Annotated[float, Doc("frame number / rate = the tracker's own time")] = 60.0
     link: SerialLink | None = field(init=False, default=None, repr=False)
     handles: list[int] = field(init=False, default_factory=list, repr=False)
     names: dict[int, str] = field(init=False, default_factory=dict, repr=False)

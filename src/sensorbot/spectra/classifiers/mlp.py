@@ -239,8 +239,8 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
         default_factory=lambda: [10]
     )
     activation: Activation = "tanh"
-    output: Output = "sigmoid"
-    optimizer: Optimizer = "adam"
+    output: Annotated[Output, Doc("sigmoid: one logistic unit per class; softmax: one distribution")] = "sigmoid"
+    optimizer: Annotated[Optimizer, Doc("sgd uses momentum")] = "adam"
     epochs: Annotated[int, Ge(1), Doc("full-batch training epochs")] = 500
     learning_rate: Annotated[float, Gt(0)] = 0.01
     weight_decay: Annotated[float, Ge(0), Doc("L2 penalty")] = 0.0

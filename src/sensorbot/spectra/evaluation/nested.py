@@ -234,7 +234,9 @@ class NestedEvaluator(Evaluator):
     outer: Annotated[dict[str, Any], Doc("evaluator config of the outer folds")]
     inner: Annotated[dict[str, Any], Doc("evaluator config of the inner folds")]
     space: Annotated[dict[str, Any], Doc("dotted config key -> list of values or range")]
-    search: Literal["grid", "optuna"] = "grid"
+    search: Annotated[
+        Literal["grid", "optuna"], Doc("grid: every combination of the space; optuna: n_trials of them per outer fold")
+    ] = "grid"
     metric: Literal["balanced_accuracy", "accuracy"] = "balanced_accuracy"
     n_trials: Annotated[int, Ge(1), Doc("optuna trials per outer fold")] = 20
     seed: Annotated[int, Doc("seed of the optuna sampler")] = 0

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from sensorbot.registry import DATASET, INPUT_PATH, READER, build
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.model import SpectralSet, Spectrum
 from sensorbot.spectra.readers.base import resolve_path, spectra_to_set
 from sensorbot.spectra.readers.bwtek import BWTekReader, is_bwtek
@@ -92,10 +92,15 @@ class FilesDataset:
 
     paths: list[INPUT_PATH]
     pattern: str = "*"
-    reader: str | dict[str, Any] = "auto"
+    reader: Annotated[
+        str | dict[str, Any],
+        Doc("auto, text, bwtek, horiba, wide_table, spc, or {name: text, sep: ';', header_lines: 2}"),
+    ] = "auto"
     recursive: bool = True
     groups: Literal["subfolder", "none"] = "subfolder"
-    resample: dict[str, Any] | None = None
+    resample: Annotated[
+        dict[str, Any] | None, Doc("{start, stop, step, mode, coverage} in cm^-1 when files have different axes")
+    ] = None
 
     def check_relations(self) -> None:
         if not self.paths:

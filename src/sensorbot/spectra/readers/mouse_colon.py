@@ -8,11 +8,13 @@ detail), ``NAME.m`` the spectrum names (``M10_R1_I_001`` → mouse ``M10``) and 
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import DATASET, INPUT_PATH
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.readers.base import SpectrumFileError, resolve_path
 
@@ -27,8 +29,8 @@ class MouseColonDataset:
     ``classes`` keeps only those coarse classes (e.g. ``[Normal, Adenom, Karzinom]``).
     """
 
-    path: INPUT_PATH = DEFAULT_FILE
-    classes: list[str] | None = None
+    path: Annotated[INPUT_PATH, Doc("relative to the repository root, or absolute")] = DEFAULT_FILE
+    classes: Annotated[list[str] | None, Doc("classes to keep, e.g. [Normal, Adenom, Karzinom] to drop Hp")] = None
 
     def check_relations(self) -> None:
         if not resolve_path(self.path).is_file():

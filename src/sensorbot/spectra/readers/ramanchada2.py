@@ -10,13 +10,13 @@ polystyrene.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import DATASET, INPUT_PATH
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.model import SpectralSet, Spectrum
 from sensorbot.spectra.readers.base import resolve_path, spectra_to_set
 from sensorbot.spectra.readers.bwtek import BWTekReader
@@ -62,13 +62,21 @@ class Ramanchada2Dataset:
     calibration before resampling (metadata ``wavenumber_calibrated``/``intensity_calibrated`` say which).
     """
 
-    path: INPUT_PATH = "../shared/data/ramanchada2"
-    label_by: str = "material"
-    materials: list[str] | None = None
-    instruments: list[str] | None = None
+    path: Annotated[INPUT_PATH, Doc("folder with metadata.csv; relative to the repository root, or absolute")] = (
+        "../shared/data/ramanchada2"
+    )
+    label_by: Annotated[str, Doc("metadata column: material, sample, instrument, laser_wl, ...")] = "material"
+    materials: Annotated[list[str] | None, Doc("e.g. [polystyrene, calcite, silicon]; null: all")] = None
+    instruments: Annotated[list[str] | None, Doc("folder names, e.g. [ICV_BW532, TOP_Ho633]; null: all")] = None
     resample: dict[str, Any] | None = None
-    calibrated: str | None = None
-    calibrated_intensity: bool = True
+    calibrated: Annotated[
+        str | None,
+        Doc(
+            "folder of stored instrument calibrations (experiment=instrument_calibration), applied per "
+            "instrument and optical path before resampling"
+        ),
+    ] = None
+    calibrated_intensity: Annotated[bool, Doc("with calibrated: also apply the NIST SRM intensity correction")] = True
 
     def check_relations(self) -> None:
         folder = resolve_path(self.path)

@@ -7,13 +7,13 @@ incubated particles (``*FW.CSV``), sea-water (``*SW.CSV``) and pristine ``Refere
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
 
 from sensorbot.registry import DATASET, INPUT_PATH
-from sensorbot.registry.declare import declared
+from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.model import SpectralSet
 from sensorbot.spectra.readers.base import PACKAGE_DATA, resolve_path
 from sensorbot.spectra.readers.wide_table import WideTableReader
@@ -32,7 +32,7 @@ class RamppDataset:
     """
 
     path: INPUT_PATH | None = None
-    waters: list[Literal["FW", "SW", "ref"]] | None = None
+    waters: Annotated[list[Literal["FW", "SW", "ref"]] | None, Doc("subset of [FW, SW, ref]; null: all")] = None
 
     def check_relations(self) -> None:
         if self.path is not None and not resolve_path(self.path).is_dir():
