@@ -2,14 +2,8 @@
 # (MATLAB wden 'sqtwolog', soft, 'sln', level 5, sym8) -> adaptive minmax background subtraction
 # (Cao et al. 2007) -> 0..1 min-max normalisation. Intensities in a.u., wavenumbers in cm^-1.
 steps:
-  - name: median_filter
-    window: 5            # points (odd)
+  - name: median_filter     # the steps' declared defaults are the seed's values (sensorbot-list preprocess)
   - name: wavelet_denoise
-    wavelet: sym8
-    level: 5
-    threshold_rule: universal
-    mode: soft
-    noise_scale: first_level
   - name: adaptive_minmax   # variant: plain (its default) or weighted; only the name here, so that a sweep
                             # preprocess.steps.2.name=asls,arpls,snip swaps in another baseline
   - name: normalize_minmax

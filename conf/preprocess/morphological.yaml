@@ -2,7 +2,6 @@
 # min-max normalisation.
 steps:
   - name: median_filter
-    window: 5
   - name: wavelet_denoise
   - name: morphological_2d
   - name: normalize_minmax

@@ -87,6 +87,20 @@ def test_group_files_state_only_what_differs_from_the_declared_defaults(path: Pa
         assert f"/declared/{kind}/{node['name']}@_here_" in node.get("defaults", []), path
 
 
+@pytest.mark.parametrize("path", sorted((CONF_DIR / "preprocess").glob("*.yaml")), ids=lambda p: p.stem)
+def test_pipeline_steps_state_only_what_differs_from_the_declared_defaults(path: Path) -> None:
+    import ast
+
+    from sensorbot.registry import PREPROCESS
+
+    restated = []
+    for number, step in enumerate(OmegaConf.to_container(OmegaConf.load(path)).get("steps") or []):
+        entry = PREPROCESS.entry(step["name"])
+        defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
+        restated += [f"steps.{number}.{k}" for k, v in step.items() if k in defaults and v == defaults[k]]
+    assert not restated, f"preprocess/{path.name} restates the declared defaults of {restated}"
+
+
 def test_a_task_key_the_file_does_not_list_is_set_and_checked_from_the_command_line() -> None:
     assert "move_s" not in OmegaConf.load(CONF_DIR / "experiment" / "guidance_session.yaml").task
     cfg = compose(["experiment=guidance_session", "task.move_s=0.3"])
