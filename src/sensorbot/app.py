@@ -160,7 +160,9 @@ def _hydra_main(cfg: DictConfig) -> Any:
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: checks a sweep's jobs first, reports Hydra's errors in one line, and
     closes a sweep's parent run however the sweep ended."""
-    argv = sys.argv[1:] if argv is None else argv
+    from sensorbot.precheck import plus_sets
+
+    argv = plus_sets(sys.argv[1:] if argv is None else argv)
     full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
     # MLflow's own INFO lines ("Creating initial MLflow database tables", download bars) stay out of the
     # one-line summary; `verbose=true` brings them back.

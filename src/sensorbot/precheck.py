@@ -26,6 +26,19 @@ from sensorbot.validation import Sources, check_config
 CONFIG_NAME = "config"
 
 
+_ADD_VALUE = re.compile(r"^\+(?!\+)(?!hydra[.:/])([A-Za-z_][\w]*(?:\.[\w]+)+)=")
+
+
+def plus_sets(overrides: Sequence[str]) -> list[str]:
+    """``+a.b=v`` as ``++a.b=v`` (set it, adding it where absent), other arguments as they are.
+
+    Before the config held every declared parameter, a key an experiment file did not list needed Hydra's
+    ``+``; it is now always there, where Hydra's ``+`` refuses it ("an item is already at"). Command lines
+    written then keep working. Group additions (``+group=option``) and ``hydra.`` settings are untouched.
+    """
+    return [_ADD_VALUE.sub(r"++\1=", o) for o in overrides]
+
+
 def sweep_jobs(overrides: Sequence[str]) -> list[list[str]]:
     """The override list of every job the basic sweeper would launch (sweep syntax and globs expanded).
 

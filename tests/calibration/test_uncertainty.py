@@ -170,7 +170,7 @@ def test_prediction_ignores_directions_the_data_do_not_know_when_the_minimum_cha
 
 def test_joint_variant_registers_with_the_model_and_takes_the_shared_keys(run_experiment) -> None:
     common = ("experiment=calibration_noisy", "robot=microscribe_g2x", "task.n_evaluation_configurations=300")
-    joint, _ = run_experiment(*common, "calibration=fixed_point_lm_joint", "+calibration.length_bound_mm=40")
+    joint, _ = run_experiment(*common, "calibration=fixed_point_lm_joint", "calibration.length_bound_mm=40")
     seed, _ = run_experiment(*common, "calibration=fixed_point_lm")
     # The same data; the joint fit uses the registration readings as data, so it beats the seed
     # protocol's separate registration here (0.18 vs 0.22 mm at seed 3; the floor is 0.19 mm).

@@ -101,6 +101,21 @@ def test_pipeline_steps_state_only_what_differs_from_the_declared_defaults(path:
     assert not restated, f"preprocess/{path.name} restates the declared defaults of {restated}"
 
 
+def test_a_plus_written_for_a_key_the_file_did_not_list_still_sets_it() -> None:
+    from sensorbot.precheck import plus_sets
+
+    assert plus_sets(["+task.fixed_points=3", "+classifer=knn", "+hydra.job.chdir=true", "++a.b=1"]) == [
+        "++task.fixed_points=3", "+classifer=knn", "+hydra.job.chdir=true", "++a.b=1",
+    ]  # fmt: skip
+    check = [sys.executable, "-m", "sensorbot.cli.check"]
+    single = [*check, "experiment=calibration_noisy", "+task.fixed_points=3"]
+    proc = subprocess.run(single, capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    sweep = [*check, "-m", "experiment=calibration_noisy", "+task.fixed_points=3,4"]
+    proc = subprocess.run(sweep, capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 0 and "2 jobs" in proc.stdout, proc.stderr
+
+
 def test_a_task_key_the_file_does_not_list_is_set_and_checked_from_the_command_line() -> None:
     assert "move_s" not in OmegaConf.load(CONF_DIR / "experiment" / "guidance_session.yaml").task
     cfg = compose(["experiment=guidance_session", "task.move_s=0.3"])

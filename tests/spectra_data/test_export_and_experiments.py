@@ -9,6 +9,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from sensorbot.experiments.base import RunContext
+from sensorbot.precheck import compose
 from sensorbot.registry import DATASET, EXPERIMENT, build
 from sensorbot.registry.declared_defaults import load_option
 from sensorbot.spectra.export import export_wide, read_wide
@@ -46,6 +47,10 @@ def test_plain_matrix_export(tmp_path, rampp):
 
 
 def conf(name):
+    """A group option as composed, or an experiment file's task (its declared defaults under its values)."""
+    group, option = name.removesuffix(".yaml").split("/")
+    if group == "experiment":
+        return {"task": OmegaConf.to_container(compose([f"experiment={option}"]).task)}
     return load_option(REPO_ROOT / "conf" / name)
 
 

@@ -34,6 +34,10 @@ class WorkerDied(CompactHydraException):
     """The process running a sweep job ended before the job returned (Hydra prints it as one line)."""
 
 
+STOP_TIMEOUT_S = 10.0
+"""Longest wait for one killed worker process to exit, s."""
+
+
 class IsolatedJoblibLauncher(JoblibLauncher):
     """Joblib's launcher with one worker process per lane of concurrent jobs (see the module docstring)."""
 
@@ -72,8 +76,13 @@ class IsolatedJoblibLauncher(JoblibLauncher):
         with self._lock:
             self._stopping = True
             executors = list(self._executors)
+        workers = [w for executor in executors for w in list(getattr(executor, "_processes", {}).values())]
         for executor in executors:
             executor.shutdown(wait=False, kill_workers=True)
+        # A worker that outlived the kill could still open or close a child run after the sweep's parent
+        # has listed its jobs (the parent would then call a finished job NOT_RUN): wait until each is gone.
+        for worker in workers:
+            worker.join(timeout=STOP_TIMEOUT_S)
 
     def _run_isolated(self, idx: int, overrides: list[str], state: dict[Any, Any]) -> JobReturn:
         from hydra_plugins.hydra_joblib_launcher._core import execute_job

@@ -19,10 +19,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("overrides", nargs="*", help="the overrides you would give sensorbot")
     args = parser.parse_args(argv)
 
-    from sensorbot.precheck import check_overrides
+    from sensorbot.precheck import check_overrides, plus_sets
 
     try:
-        jobs = check_overrides(args.overrides, multirun=args.multirun)
+        jobs = check_overrides(plus_sets(args.overrides), multirun=args.multirun)
     except ConfigError as exc:
         print(f"sensorbot-check: error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
