@@ -41,9 +41,9 @@ import numpy as np
 import yaml
 from omegaconf import OmegaConf
 
+from sensorbot.declared_defaults import declared_defaults, load_option
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import DATASET, EVALUATOR, EXPERIMENT, build
-from sensorbot.registry.declared_defaults import declared_defaults, load_option
 from sensorbot.spectra.instrument.instruments import calibrate_groups, group_name
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
 from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings, fit_line

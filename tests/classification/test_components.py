@@ -13,8 +13,8 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
 
+from sensorbot.declared_defaults import load_option
 from sensorbot.registry import CLASSIFIER, FEATURE, ConfigError, build
-from sensorbot.registry.declared_defaults import load_option
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
+from sensorbot.declared_defaults import load_option
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import EXPERIMENT, ConfigError, build
-from sensorbot.registry.declared_defaults import load_option
 
 REPO = Path(__file__).resolve().parents[2]
 

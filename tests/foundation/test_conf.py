@@ -8,8 +8,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from sensorbot.declared_defaults import load_option
 from sensorbot.registry import EXPERIMENT, REGISTRIES, ConfigError, build
-from sensorbot.registry.declared_defaults import load_option
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 

@@ -40,10 +40,22 @@ def test_every_declared_task_parameter_is_in_the_composed_config_so_no_override_
     assert not absent, f"experiment={experiment}: the composed task has no keys {absent}"
 
 
+def restated(node: dict, kind: str, name: str) -> list[str]:
+    """The keys of ``node`` whose value is the declared default of component ``kind/name``."""
+    from sensorbot.declared_defaults import declared_defaults
+
+    def plain(value):
+        return [plain(v) for v in value] if isinstance(value, list | tuple) else value
+
+    defaults = {k: plain(v) for k, v in declared_defaults(kind, name).items() if v != "???"}
+    return [
+        k for k, v in node.items()
+        if k in defaults and plain(v) == defaults[k] and isinstance(v, bool) == isinstance(defaults[k], bool)
+    ]  # fmt: skip
+
+
 @pytest.mark.parametrize("experiment", EXPERIMENT_FILES)
 def test_experiment_files_state_only_what_differs_from_the_declared_defaults(experiment: str) -> None:
-    import ast
-
     raw = OmegaConf.load(CONF_DIR / "experiment" / f"{experiment}.yaml")
     task = OmegaConf.to_container(raw.get("task") or OmegaConf.create({}))
     if "name" not in task:
@@ -53,17 +65,8 @@ def test_experiment_files_state_only_what_differs_from_the_declared_defaults(exp
         name = task["name"]
         start = f"/declared/experiment/{name}@task"
         assert start in raw.defaults, f"{experiment}.yaml does not start from its declared defaults ({start})"
-    entry = EXPERIMENT.entry(name)
-    defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
-
-    def plain(value):
-        return [plain(v) for v in value] if isinstance(value, list | tuple) else value
-
-    restated = [
-        k for k, v in task.items()
-        if k in defaults and plain(v) == plain(defaults[k]) and isinstance(v, bool) == isinstance(defaults[k], bool)
-    ]  # fmt: skip
-    assert not restated, f"conf/experiment/{experiment}.yaml restates the declared defaults of task keys {restated}"
+    keys = restated(task, "experiment", name)
+    assert not keys, f"conf/experiment/{experiment}.yaml restates the declared defaults of task keys {keys}"
 
 
 # config groups named like the registry kind of their options
@@ -73,32 +76,22 @@ GROUP_OPTIONS = sorted(p for group in GROUPS for p in (CONF_DIR / group).glob("*
 
 @pytest.mark.parametrize("path", GROUP_OPTIONS, ids=lambda p: f"{p.parent.name}/{p.stem}")
 def test_group_files_state_only_what_differs_from_the_declared_defaults(path: Path) -> None:
-    import ast
-
-    from sensorbot.registry import REGISTRIES
+    from sensorbot.declared_defaults import declared_defaults
 
     node = OmegaConf.to_container(OmegaConf.load(path))
     kind = path.parent.name
-    entry = REGISTRIES[kind].entry(node["name"])
-    defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
-    restated = [k for k, v in node.items() if k in defaults and v == defaults[k] and type(v) is type(defaults[k])]
-    assert not restated, f"{path.parent.name}/{path.name} restates the declared defaults of {restated}"
-    if len(node) > 2 or set(defaults) - set(node):
+    keys = restated(node, kind, node["name"])
+    assert not keys, f"{path.parent.name}/{path.name} restates the declared defaults of {keys}"
+    if len(node) > 2 or set(declared_defaults(kind, node["name"])) - set(node):
         assert f"/declared/{kind}/{node['name']}@_here_" in node.get("defaults", []), path
 
 
 @pytest.mark.parametrize("path", sorted((CONF_DIR / "preprocess").glob("*.yaml")), ids=lambda p: p.stem)
 def test_pipeline_steps_state_only_what_differs_from_the_declared_defaults(path: Path) -> None:
-    import ast
-
-    from sensorbot.registry import PREPROCESS
-
-    restated = []
+    keys = []
     for number, step in enumerate(OmegaConf.to_container(OmegaConf.load(path)).get("steps") or []):
-        entry = PREPROCESS.entry(step["name"])
-        defaults = {p["name"]: ast.literal_eval(p["default"]) for p in entry["parameters"] if "default" in p}
-        restated += [f"steps.{number}.{k}" for k, v in step.items() if k in defaults and v == defaults[k]]
-    assert not restated, f"preprocess/{path.name} restates the declared defaults of {restated}"
+        keys += [f"steps.{number}.{k}" for k in restated(step, "preprocess", step["name"])]
+    assert not keys, f"preprocess/{path.name} restates the declared defaults of {keys}"
 
 
 def test_a_plus_written_for_a_key_the_file_did_not_list_still_sets_it() -> None:

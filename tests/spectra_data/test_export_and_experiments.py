@@ -8,10 +8,10 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
+from sensorbot.declared_defaults import load_option
 from sensorbot.experiments.base import RunContext
 from sensorbot.precheck import compose
 from sensorbot.registry import DATASET, EXPERIMENT, build
-from sensorbot.registry.declared_defaults import load_option
 from sensorbot.spectra.export import export_wide, read_wide
 from sensorbot.spectra.groups import load_groups
 

@@ -10,7 +10,7 @@ Unlike ``hydra.searchpath`` on the command line, a plugin-added folder is visibl
 sweeps (Hydra issue 1942). A lab option named like a built-in one would shadow it silently, so that
 is refused with an error naming the package and the file.
 
-The plugin also adds the components' declared defaults (:mod:`sensorbot.registry.declared_defaults`),
+The plugin also adds the components' declared defaults (:mod:`sensorbot.declared_defaults`),
 so that every config file can start its node from them.
 """
 
@@ -23,8 +23,8 @@ from pathlib import Path
 from hydra.core.config_search_path import ConfigSearchPath
 from hydra.plugins.search_path_plugin import SearchPathPlugin
 
+from sensorbot.declared_defaults import SCHEME, DeclaredDefaultsSource
 from sensorbot.paths import CONF_DIR
-from sensorbot.registry.declared_defaults import SCHEME, DeclaredDefaultsSource
 
 ENTRY_POINT_GROUP = "sensorbot.conf"
 BUILTIN_CONF = CONF_DIR

@@ -21,7 +21,6 @@ from __future__ import annotations
 import ast
 import json
 from functools import cache
-from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -29,13 +28,17 @@ from hydra.core.object_type import ObjectType
 from hydra.plugins.config_source import ConfigLoadError, ConfigResult, ConfigSource
 from omegaconf import OmegaConf
 
+from sensorbot.paths import PACKAGE_DIR
+
 GROUP = "declared"
 SCHEME = "sensorbot-declared"
 
 
 @cache
 def _index() -> dict[str, dict[str, list[dict[str, Any]]]]:
-    index = json.loads(files("sensorbot.registry").joinpath("index.json").read_text())
+    # read beside the registry, not through it: importing sensorbot.registry (pydantic) would cost every
+    # Hydra app in the environment about 0.16 s, since Hydra loads this source's plugin in each of them
+    index = json.loads((PACKAGE_DIR / "registry" / "index.json").read_text())
     return {kind: {name: entry["parameters"] for name, entry in entries.items()} for kind, entries in index.items()}
 
 
