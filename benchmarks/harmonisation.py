@@ -9,8 +9,9 @@ Parts (``--parts``, default all):
   Si, its defaults) on the same arrays. ramanchada2 would downgrade pandas in sensorbot's environment, so
   it lives in ``.venv-peer`` and runs as a subprocess of this script (benchmarks/harmonisation_peer.py)
   on the arrays this process wrote; its silicon spectra are cropped to 420–620 cm⁻¹ (on full spectra its
-  Pearson-IV fits of every minor peak ran for over five minutes). Band positions of both are measured
-  by the same Lorentzian fit. Timings: fitting all calibrations, ours and the peer's.
+  Pearson-IV fits of every minor peak ran for over five minutes). Band positions before, ours and the
+  peer's are measured by the same fit: pseudo-Voigt peaks on a line, overlapping bands together
+  (``BAND_GROUPS``). Timings: fitting all calibrations, ours and the peer's.
 - ``intensity``: band-height ratios 620.9/1001.4 and 1602.3/1001.4 of the polystyrene spectra of the
   instruments of one laser wavelength that have an SRM spectrum, their coefficient of variation across
   instruments before and after the SRM correction; goal: after ≤ half of before.
@@ -40,13 +41,14 @@ from typing import Any
 import numpy as np
 import yaml
 from omegaconf import OmegaConf
+from scipy.optimize import least_squares
 
 from sensorbot.declared_defaults import declared_defaults, load_option
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import DATASET, EVALUATOR, EXPERIMENT, build
 from sensorbot.spectra.instrument.instruments import calibrate_groups, group_name
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
-from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings, fit_line
+from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data"
@@ -58,10 +60,57 @@ def load() -> str:
     return "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
 
 
-def bands(axis: np.ndarray, y: np.ndarray, centres: np.ndarray = ASTM_E1840) -> tuple[np.ndarray, np.ndarray]:
-    """Positions − reference (cm⁻¹) and heights of the polystyrene bands (Lorentzian + line, ± 8 cm⁻¹)."""
-    fits = np.array([fit_line(axis, y, float(c), 8.0, "lorentzian") for c in centres])
-    return fits[:, 0] - centres, fits[:, 1]
+# Each band is fitted together with the bands that overlap it at 5-10 cm^-1 resolution (ASTM E1840's 1583.1
+# beside 1602.3): a band fitted alone is pulled towards its neighbour, 1001.4 up and 1031.8 down by ~0.5 cm^-1.
+BAND_GROUPS = (((620.9,), 18.0), ((1001.4, 1031.8), 18.0), ((1155.3,), 14.0), ((1583.1, 1602.3), 16.0))
+
+
+def pseudo_voigt(x: np.ndarray, centre: float, hwhm: float, eta: float) -> np.ndarray:
+    z = (x - centre) / hwhm
+    return eta / (1 + z**2) + (1 - eta) * np.exp(-np.log(2) * z**2)
+
+
+def fit_bands(x: np.ndarray, y: np.ndarray, centres: list[float], pad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and heights of overlapping bands: pseudo-Voigt peaks (one shape factor) on a line, fitted by
+    ``scipy.optimize.least_squares`` over ``centres ± pad``; a centre that ends at its ± 4 cm⁻¹ bound is NaN."""
+    window = (x >= centres[0] - pad) & (x <= centres[-1] + pad)
+    xs, ys, k = x[window], y[window], len(centres)
+    if xs.size < 3 * k + 4:
+        return np.full(k, np.nan), np.full(k, np.nan)
+    scale = max(float(np.ptp(ys)), 1e-12)
+    yn = (ys - ys.min()) / scale
+    start = np.r_[[max(float(np.interp(c, xs, yn)) - min(yn[0], yn[-1]), 0.01) for c in centres], centres]
+    start = np.r_[start, [4.0] * k, 0.5, yn.min(), 0.0]
+    lower = np.r_[[0.0] * k, [c - 4 for c in centres], [0.8] * k, 0.0, -np.inf, -np.inf]
+    upper = np.r_[[np.inf] * k, [c + 4 for c in centres], [20.0] * k, 1.0, np.inf, np.inf]
+    middle = float(xs.mean())
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        peaks = sum(p[j] * pseudo_voigt(xs, p[k + j], p[2 * k + j], p[3 * k]) for j in range(k))
+        return p[-2] + p[-1] * (xs - middle) + peaks - yn
+
+    p = least_squares(residual, start, bounds=(lower, upper)).x
+    position = p[k : 2 * k]
+    inside = (position > lower[k : 2 * k] + 1e-3) & (position < upper[k : 2 * k] - 1e-3)
+    return np.where(inside, position, np.nan), p[:k] * scale
+
+
+def bands(axis: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions − ASTM E1840 (cm⁻¹) and heights of the five polystyrene bands (``BAND_GROUPS`` fits, each
+    window placed by the offset of the 1001.4 maximum, so that an uncalibrated axis is measured too)."""
+    near = np.abs(axis - 1001.4) < 10
+    offset = float(axis[near][np.argmax(y[near])]) - 1001.4
+    found: dict[float, tuple[float, float]] = {}
+    for centres, pad in BAND_GROUPS:
+        position, height = fit_bands(axis, y, [c + offset for c in centres], pad)
+        found |= {c: (p, h) for c, p, h in zip(centres, position, height, strict=True)}
+    fits = np.array([found[c] for c in ASTM_E1840])
+    return fits[:, 0] - ASTM_E1840, fits[:, 1]
+
+
+def meets_goal(errors: np.ndarray) -> bool:
+    """All five bands found, each within ±1.0 cm⁻¹ of ASTM E1840, RMS ≤ 0.5 cm⁻¹."""
+    return bool(np.all(np.abs(errors) <= 1.0)) and float(np.sqrt(np.mean(errors**2))) <= 0.5
 
 
 def calibration_task() -> dict[str, Any]:
@@ -141,23 +190,29 @@ def wavenumber_part(spectra: list, groups: dict, seconds: float) -> None:
         )
     peer = run_peer(cases)
     print("group | file | before (cm^-1: 620.9 1001.4 1031.8 1155.3 1602.3) | ours | peer | RMS ours / peer")
-    passed, ours_rms, peer_rms = 0, [], []
+    passed = {"before": 0, "ours": 0, "peer": 0}
+    ours_rms, peer_rms = [], []
     for i, (group, name, before, after) in enumerate(rows):
         rms = float(np.sqrt(np.nanmean(after**2)))
-        ok = bool(np.all(np.abs(after) <= 1.0)) and rms <= 0.5
-        passed += ok
+        ok = meets_goal(after)
+        passed["ours"] += ok
+        passed["before"] += meets_goal(before)
         ours_rms.append(rms)
         peer_text, prms = "-", float("nan")
         if peer is not None and f"{i}_x" in peer[0]:
             pa, _ = bands(peer[0][f"{i}_x"], cases[i]["sample"][1])
             prms = float(np.sqrt(np.nanmean(pa**2)))
             peer_text = np.array2string(pa, precision=2)
+            passed["peer"] += meets_goal(pa)
         peer_rms.append(prms)
         print(
             f"{group} | {name} | {np.array2string(before, precision=2)} | {np.array2string(after, precision=2)} | "
             f"{peer_text} | {rms:.2f} / {prms:.2f} {'PASS' if ok else 'fail'}"
         )
-    print(f"goal (all five within ±1.0 and RMS <= 0.5): {passed} of {len(rows)} files pass")
+    print(
+        f"goal (all five within ±1.0 and RMS <= 0.5): ours {passed['ours']} of {len(rows)} files pass "
+        f"(the instruments' own axes {passed['before']}, the peer {passed['peer']})"
+    )
     print(
         f"median RMS: before {np.median([np.sqrt(np.nanmean(r[2] ** 2)) for r in rows]):.2f}, ours "
         f"{np.nanmedian(ours_rms):.2f}, peer {np.nanmedian(peer_rms):.2f} cm^-1"

@@ -56,6 +56,37 @@ def synthetic(band: float | None = None, height: float = 1000.0) -> dict[str, np
     return {"reported": reported_axis(pixel), "shift": shift, "y": y + noise}
 
 
+def test_lines_on_the_coarse_end_of_a_spectrograph_are_fitted_and_matched() -> None:
+    # the step in cm^-1 falls from 2.6 to 1.1 along the detector, as on the 785 nm B&W Tek of the ramanchada2
+    # data; a window sized by the median step held under 6 points on the coarse end and lost its lines there
+    pixel = np.arange(2000.0)
+    reported = -250.0 + 2.6 * pixel - 0.000375 * pixel**2
+    shift = reported + 3.0 - 0.001 * reported
+    lines = wc.neon_lines()
+    centres = wc.shift_of_wavelength(785.0, lines["wavelength_nm"].to_numpy())
+    keep = (centres > -200) & (centres < reported[-1] - 20)
+    y = np.full(pixel.size, 50.0)
+    for c, h in zip(centres[keep], lines["relative_intensity"].to_numpy()[keep], strict=True):
+        y += 40.0 * h * np.exp(-0.5 * ((shift - c) / 3.0) ** 2)
+    y += np.random.default_rng(2).normal(0, 2.0, pixel.size)
+    cal = wc.calibrate_wavenumber((reported, y, "neon.txt"), 785.0, [])
+    matched = np.array([r["measured"] for r in cal.lines if r["used"]])
+    assert np.count_nonzero(matched < 1000) >= 8, np.sort(matched)
+    coarse = (reported > 150) & (reported < 1000)
+    assert np.abs(cal.apply(reported) - shift)[coarse].max() <= 0.1
+
+
+def test_the_correction_continues_along_its_tangent_beyond_the_lines() -> None:
+    cal = wc.WavenumberCalibration("i", 785.0, (1000.0, 2000.0), [1.0, 0.5, 2.0])
+    slope = (0.5 + 2 * 2.0 * -1.0) * 2 / 1000.0  # d correction / dx at the domain's lower end
+    x = np.array([500.0, 1000.0, 1500.0, 2000.0, 2600.0])
+    got = cal.apply(x) - x
+    inside = 1.0 + 0.5 * np.array([-1.0, 0.0, 1.0]) + 2.0 * np.array([-1.0, 0.0, 1.0]) ** 2
+    np.testing.assert_allclose(got[1:4], inside)
+    np.testing.assert_allclose(got[0], inside[0] - 500.0 * slope)
+    np.testing.assert_allclose(got[4], inside[2] + 600.0 * (0.5 + 2 * 2.0) * 2 / 1000.0)
+
+
 def test_synthetic_neon_recovers_the_pixel_mapping() -> None:
     neon, silicon = synthetic(), synthetic(band=wc.SILICON_SHIFT)
     settings = wc.WavenumberSettings(poly_order=3)
@@ -64,7 +95,11 @@ def test_synthetic_neon_recovers_the_pixel_mapping() -> None:
     )
     error = cal.apply(neon["reported"]) - neon["shift"]
     assert sum(r["used"] for r in cal.lines) >= 20
-    assert np.abs(error).max() <= 0.05, np.abs(error).max()
+    # the mapping is known where lines are: over the matched lines' range (beyond it the tangent continues)
+    lines = (neon["reported"] >= cal.domain[0]) & (neon["reported"] <= cal.domain[1])
+    used = [r["measured"] for r in cal.lines if r["used"]]
+    assert cal.domain == (min(used), max(used)) and cal.domain[1] - cal.domain[0] > 2500
+    assert np.abs(error[lines]).max() <= 0.05, np.abs(error[lines]).max()
     assert abs(cal.silicon_offset) < 0.05  # the Neon fit already put silicon at 520.45
     # the stored calibration round-trips and applies as a registered preprocess step
     path = Path(os.environ.get("TMPDIR", "/tmp")) / f"wt_cal_{os.getpid()}.json"

@@ -24,7 +24,7 @@ from sensorbot.registry import EXPERIMENT, ConfigError
 from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.instrument.instruments import GroupCalibration, calibrate_groups, store
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
-from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings
+from sensorbot.spectra.instrument.wavenumber_calibration import SILICON_SHIFT, WavenumberSettings
 from sensorbot.spectra.readers.base import resolve_path
 
 log = logging.getLogger(__name__)
@@ -109,7 +109,8 @@ class InstrumentCalibration(Experiment):
             for (curve, resid), g in zip(axes, own, strict=True):
                 w = g.wavenumber
                 lines = pd.DataFrame(w.lines)
-                x = np.linspace(*w.domain, 400)
+                # the lines' range and, below it, the tangent down to the silicon band
+                x = np.linspace(min(w.domain[0], SILICON_SHIFT - 100.0), w.domain[1], 400)
                 curve.plot(x, w.apply(x) - x, color="k", lw=1, label="correction (Neon + Si)")
                 used = lines["used"].astype(bool)
                 curve.plot(

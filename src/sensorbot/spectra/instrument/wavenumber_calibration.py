@@ -15,8 +15,13 @@ that ramanchada2 implements) has two parts, implemented here:
    ``match_tolerance``), then every found line is paired with the nearest reference line and a
    polynomial ``correction(x)`` of ``poly_order`` (axis mapped to [−1, 1]) is fitted to
    ``reference − measured`` with iterative rejection of pairs off by more than ``reject_sigma`` robust
-   standard deviations. The calibrated axis is ``x + correction(x)`` — the instrument's own axis in,
-   the true shift out, for any spectrum of that instrument whatever its export range.
+   standard deviations. The polynomial's domain is the range of the matched lines; beyond it the
+   correction continues along its tangent (a 532 nm lamp has no line below ~1440 cm⁻¹, a filtered lamp
+   spectrum none below its filter edge, and a polynomial extrapolated over hundreds of cm⁻¹ bends away:
+   on the ramanchada2 785 nm B&W Tek lamp, whose lines start at 1035 cm⁻¹, the quadratic over the whole
+   axis put the correction at 520 cm⁻¹ 1 cm⁻¹ off its tangent). The calibrated axis is
+   ``x + correction(x)`` — the instrument's own axis in, the true shift out, for any spectrum of that
+   instrument whatever its export range.
 2. **Silicon** (its first-order phonon band at ``silicon_shift`` = 520.45 cm⁻¹): the residual zero
    error, mostly the laser wavelength's, is a constant in shift. The band of every silicon spectrum is
    fitted (Lorentzian plus linear background) on the Neon-corrected axis; the median of
@@ -30,6 +35,7 @@ of the ten strongest lines found matching Neon (wrong laser wavelength, or not a
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -72,6 +78,14 @@ def scaled(x: np.ndarray, domain: tuple[float, float]) -> np.ndarray:
     return -1.0 + 2.0 * (np.asarray(x, dtype=float) - lo) / (hi - lo)
 
 
+def correction(x: np.ndarray, domain: tuple[float, float], coefficients: Sequence[float]) -> np.ndarray:
+    """The Neon polynomial's correction (cm⁻¹) at ``x``: the polynomial inside ``domain``, its tangent beyond."""
+    t = scaled(x, domain)
+    inside = np.clip(t, -1.0, 1.0)
+    slope = P.polyval(inside, P.polyder(coefficients)) if len(coefficients) > 1 else 0.0
+    return P.polyval(inside, coefficients) + slope * (t - inside)
+
+
 def _gaussian_line(x: np.ndarray, a: float, c: float, s: float, b0: float, b1: float) -> np.ndarray:
     return a * np.exp(-0.5 * ((x - c) / s) ** 2) + b0 + b1 * (x - c)
 
@@ -86,9 +100,12 @@ def fit_line(
     """Sub-point position (cm⁻¹) and height of one line near ``centre``; ``(nan, nan)`` if the fit fails.
 
     The model (Gaussian or Lorentzian, plus a linear background) is fitted over ``centre ± half_width``;
-    a fit whose centre leaves that window is rejected. The window spans at least 3.5 points each side.
+    a fit whose centre leaves that window is rejected. The window spans at least 3.5 points each side at
+    the local point spacing (a spectrograph's step in cm⁻¹ changes along the detector, by a factor of 2 on
+    the 785 nm instruments of the ramanchada2 data).
     """
-    half_width = max(half_width, 3.5 * float(np.median(np.diff(x))))
+    near = int(np.searchsorted(x, centre))
+    half_width = max(half_width, 3.5 * float(np.median(np.diff(x[max(near - 5, 0) : near + 6]))))
     window = (x >= centre - half_width) & (x <= centre + half_width)
     if np.count_nonzero(window) < 6:
         return float("nan"), float("nan")
@@ -150,9 +167,10 @@ class WavenumberSettings:
 class WavenumberCalibration:
     """A fitted instrument axis correction: ``calibrated = x + poly(t(x)) + silicon_offset``.
 
-    ``t`` maps ``domain`` (the Neon spectrum's axis range, cm⁻¹) to [−1, 1]; ``coefficients`` are the
-    polynomial's, lowest order first. ``lines`` is the table of matched lines (measured position,
-    reference wavelength and shift, fitted position, residual); ``silicon`` the silicon positions found.
+    ``t`` maps ``domain`` (the range of the matched Neon lines, cm⁻¹) to [−1, 1]; ``coefficients`` are
+    the polynomial's, lowest order first; outside the domain the correction is continued linearly.
+    ``lines`` is the table of matched lines (measured position, reference wavelength and shift, fitted
+    position, residual); ``silicon`` the silicon positions found.
     """
 
     instrument: str
@@ -167,11 +185,7 @@ class WavenumberCalibration:
 
     def neon_only(self, x: np.ndarray) -> np.ndarray:
         """``x`` corrected by the Neon polynomial alone (no silicon offset)."""
-        t = scaled(x, self.domain)
-        # beyond the Neon spectrum's range the correction continues linearly (a polynomial's tails run away)
-        inside = np.clip(t, -1.0, 1.0)
-        slope = P.polyval(inside, P.polyder(self.coefficients)) if len(self.coefficients) > 1 else 0.0
-        return x + P.polyval(inside, self.coefficients) + slope * (t - inside)
+        return x + correction(x, self.domain, self.coefficients)
 
     def apply(self, x: np.ndarray) -> np.ndarray:
         """The calibrated shift (cm⁻¹) of the instrument's axis values ``x``."""
@@ -221,8 +235,7 @@ def fit_neon(
     coefficients[0] = -offset  # found ≈ reference + offset
     used = np.zeros(found.shape[0], dtype=bool)
     for _ in range(10):
-        t = scaled(found[:, 0], (lo, hi))
-        predicted = found[:, 0] + P.polyval(t, coefficients)
+        predicted = found[:, 0] + correction(found[:, 0], (lo, hi), coefficients)
         gap = np.abs(predicted[:, None] - reference[None, :])
         nearest = np.argmin(gap, axis=1)
         paired = gap[np.arange(found.shape[0]), nearest] < settings.match_tolerance
@@ -232,13 +245,14 @@ def fit_neon(
             paired &= np.abs(residual) < settings.reject_sigma * max(scale, 0.05)
         if paired.sum() <= settings.poly_order + 1:
             break
+        span = (float(found[paired, 0].min()), float(found[paired, 0].max()))
         new = np.polynomial.polynomial.polyfit(
-            t[paired], reference[nearest[paired]] - found[paired, 0], settings.poly_order
+            scaled(found[paired, 0], span), reference[nearest[paired]] - found[paired, 0], settings.poly_order
         )
         if np.array_equal(paired, used):
-            coefficients = new
+            coefficients, (lo, hi) = new, span
             break
-        coefficients, used = new, paired
+        coefficients, used, (lo, hi) = new, paired, span
     strong = np.argsort(found[:, 1])[::-1][: max(settings.min_lines, 10)]
     matched_fraction = used[strong].mean()
     if used.sum() < settings.min_lines or matched_fraction < settings.min_matched_fraction:
@@ -247,8 +261,7 @@ def fit_neon(
             f"{strong.size} strongest found (need {settings.min_lines} and {settings.min_matched_fraction:.0%}); "
             "is the laser wavelength right and is this a Neon lamp spectrum?"
         )
-    t = scaled(found[:, 0], (lo, hi))
-    fitted = found[:, 0] + P.polyval(t, coefficients)
+    fitted = found[:, 0] + correction(found[:, 0], (lo, hi), coefficients)
     lines = pd.DataFrame(
         {
             "measured": found[:, 0],
