@@ -227,7 +227,7 @@ def wavenumber_part(spectra: list, groups: dict, seconds: float) -> None:
 def intensity_part(spectra: list, groups: dict) -> None:
     task = calibration_task()
     print(f"\n== intensity calibration ({load()})")
-    by_laser: dict[float, list[tuple[str, np.ndarray, np.ndarray]]] = {}
+    by_laser: dict[float, list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]] = {}
     for s in spectra:
         g = groups.get(group_name(s.metadata, task["group_by"]))
         if s.metadata["material"] != "polystyrene" or g is None or g.intensity is None or g.wavenumber is None:
@@ -237,14 +237,19 @@ def intensity_part(spectra: list, groups: dict) -> None:
         cut, corrected = g.intensity.apply(axis, s.intensities)
         _, h_after = bands(cut, corrected)
         ratios = lambda h: np.array([h[0] / h[1], h[4] / h[1]])  # noqa: E731 - two ratios of one vector
-        by_laser.setdefault(float(s.metadata["laser_wl"]), []).append((g.group, ratios(h_before), ratios(h_after)))
+        # the correction's own ratios: equal corrections on two instruments cannot move their PS ratios apart
+        shifts = ASTM_E1840[[0, 4, 1]]
+        _, k = g.intensity.apply(shifts, np.ones(3))
+        row = (g.group, ratios(h_before), ratios(h_after), k[:2] / k[2])
+        by_laser.setdefault(float(s.metadata["laser_wl"]), []).append(row)
     for laser, rows in sorted(by_laser.items()):
         print(f"{laser:g} nm: {len(rows)} instruments with an SRM: {', '.join(r[0] for r in rows)}")
         before = np.array([r[1] for r in rows])
         after = np.array([r[2] for r in rows])
         for r in rows:
             print(
-                f"   {r[0]}: 620.9/1001.4 {r[1][0]:.3f} -> {r[2][0]:.3f}; 1602.3/1001.4 {r[1][1]:.3f} -> {r[2][1]:.3f}"
+                f"   {r[0]}: 620.9/1001.4 {r[1][0]:.3f} -> {r[2][0]:.3f}; 1602.3/1001.4 {r[1][1]:.3f} -> {r[2][1]:.3f} "
+                f"(correction K ratios {r[3][0]:.3f}, {r[3][1]:.3f})"
             )
         if len(rows) < 2:
             print("   fewer than 2 instruments: no spread to compare")
@@ -256,13 +261,20 @@ def intensity_part(spectra: list, groups: dict) -> None:
             print(f"   CV {name}: before {cv_b[j]:.3f}, after {cv_a[j]:.3f} (goal <= {cv_b[j] / 2:.3f}) {verdict}")
 
 
+def chosen_option(experiment: dict[str, Any], group: str) -> dict[str, Any]:
+    """The option an experiment file picks for ``group`` (``override /<group>: <option>``), composed, with the
+    file's own ``<group>`` keys over it."""
+    key = f"override /{group}"
+    name = next(d[key] for d in experiment["defaults"] if isinstance(d, dict) and key in d)
+    return load_option(REPO / "conf" / group / f"{name}.yaml") | experiment.get(group, {})
+
+
 def nested_part(space: dict[str, Any] | None) -> None:
     experiment = yaml.safe_load((REPO / "conf" / "experiment" / "raman_nested_mouse_colon.yaml").read_text())
     evaluator = load_option(REPO / "conf" / "evaluator" / "nested_mouse_colon.yaml")
     if space is not None:
         evaluator["space"] = space
-    feature = load_option(REPO / "conf" / "feature" / "pca.yaml") | experiment.get("feature", {})
-    classifier = load_option(REPO / "conf" / "classifier" / "lda.yaml")
+    feature, classifier = chosen_option(experiment, "feature"), chosen_option(experiment, "classifier")
     from sensorbot.experiments.reporting import log_nested
     from sensorbot.spectra.classification import Selection
 

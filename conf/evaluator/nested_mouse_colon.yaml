@@ -16,11 +16,13 @@ inner:
   n_splits: 5
   seed: 0
 space:
-  # The steps of conf/experiment/raman_nested_mouse_colon.yaml: 0 derivative, 1 baseline, 2 normalisation.
+  # The steps of conf/experiment/raman_nested_mouse_colon.yaml: 0 Savitzky-Golay (smoothing or first
+  # derivative), 1 baseline, 2 normalisation; the classifiers see the intensities (no PCA). Class-weighted
+  # logistic regression: the metric is balanced accuracy and 40 % of the spectra are abnormal.
   preprocess.steps.0.deriv: [0, 1]
   preprocess.steps.1.name: [passthrough, asls]
   preprocess.steps.2.name: [normalize_minmax, snv]
   classifier:
-    - {name: lda, solver: svd}
-    - {name: logistic, C: 1.0, max_iter: 1000}
-    - {name: svm, kernel: rbf, C: 10.0, gamma: scale, probability: false, random_state: 0}
+    - {name: logistic, C: 0.03, class_weight: balanced}
+    - {name: logistic, C: 0.1, class_weight: balanced}
+    - {name: plsda, n_components: 10}

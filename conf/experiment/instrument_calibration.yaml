@@ -15,7 +15,7 @@ task:
   srm: {material: NIST_SRM}
   store: runs/instrument_calibration/ramanchada2
   wavenumber:
-    poly_order: 2                 # correction polynomial in the instrument axis (532 nm lamps: no line < 1440)
+    poly_order: 2                 # correction polynomial in the instrument axis (532 nm lamps: few lines < 1440)
     max_offset: 20.0              # cm^-1, largest zero error searched
     match_tolerance: 2.0          # cm^-1
     reject_sigma: 3.0

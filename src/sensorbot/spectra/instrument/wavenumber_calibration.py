@@ -16,12 +16,10 @@ that ramanchada2 implements) has two parts, implemented here:
    polynomial ``correction(x)`` of ``poly_order`` (axis mapped to [−1, 1]) is fitted to
    ``reference − measured`` with iterative rejection of pairs off by more than ``reject_sigma`` robust
    standard deviations. The polynomial's domain is the range of the matched lines; beyond it the
-   correction continues along its tangent (a 532 nm lamp has no line below ~1440 cm⁻¹, a filtered lamp
-   spectrum none below its filter edge, and a polynomial extrapolated over hundreds of cm⁻¹ bends away:
-   on the ramanchada2 785 nm B&W Tek lamp, whose lines start at 1035 cm⁻¹, the quadratic over the whole
-   axis put the correction at 520 cm⁻¹ 1 cm⁻¹ off its tangent). The calibrated axis is
-   ``x + correction(x)`` — the instrument's own axis in, the true shift out, for any spectrum of that
-   instrument whatever its export range.
+   correction continues along its tangent, since a polynomial bends away past its last line (a 532 nm
+   lamp has one or two lines below ~1440 cm⁻¹, a filtered lamp spectrum none below the filter edge).
+   The calibrated axis is ``x + correction(x)`` — the instrument's own axis in, the true shift out,
+   for any spectrum of that instrument whatever its export range.
 2. **Silicon** (its first-order phonon band at ``silicon_shift`` = 520.45 cm⁻¹): the residual zero
    error, mostly the laser wavelength's, is a constant in shift. The band of every silicon spectrum is
    fitted (Lorentzian plus linear background) on the Neon-corrected axis; the median of
@@ -150,7 +148,7 @@ def detect_lines(x: np.ndarray, y: np.ndarray, prominence: float, half_width: fl
 class WavenumberSettings:
     """Parameters of the Neon + silicon fit (module docs; cm⁻¹ unless stated)."""
 
-    poly_order: int = 2  # 532 nm lamps show no line below ~1440 cm^-1: higher orders extrapolate badly
+    poly_order: int = 2  # 532 nm lamps have one or two lines below ~1440 cm^-1: higher orders bend there
     max_offset: float = 20.0
     match_tolerance: float = 2.0
     reject_sigma: float = 3.0
