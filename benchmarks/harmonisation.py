@@ -10,7 +10,7 @@ Parts (``--parts``, default all):
   it lives in ``.venv-peer`` and runs as a subprocess of this script (benchmarks/harmonisation_peer.py)
   on the arrays this process wrote; its silicon spectra are cropped to 420–620 cm⁻¹ (on full spectra its
   Pearson-IV fits of every minor peak ran for over five minutes). Band positions before, ours and the
-  peer's are measured by the same fit: pseudo-Voigt peaks on a line, overlapping bands together
+  peer's are measured by the same fit: Gaussian–Lorentzian peaks on a line, overlapping bands together
   (``BAND_GROUPS``). Timings: fitting all calibrations, ours and the peer's.
 - ``intensity``: band-height ratios 620.9/1001.4 and 1602.3/1001.4 of the polystyrene spectra of the
   instruments of one laser wavelength that have an SRM spectrum, their coefficient of variation across
@@ -49,6 +49,7 @@ from sensorbot.registry import DATASET, EVALUATOR, EXPERIMENT, build
 from sensorbot.spectra.instrument.instruments import calibrate_groups, group_name
 from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
 from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings
+from sensorbot.spectra.peak_characterization import gaussian_lorentzian
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data"
@@ -65,13 +66,9 @@ def load() -> str:
 BAND_GROUPS = (((620.9,), 18.0), ((1001.4, 1031.8), 18.0), ((1155.3,), 14.0), ((1583.1, 1602.3), 16.0))
 
 
-def pseudo_voigt(x: np.ndarray, centre: float, hwhm: float, eta: float) -> np.ndarray:
-    z = (x - centre) / hwhm
-    return eta / (1 + z**2) + (1 - eta) * np.exp(-np.log(2) * z**2)
-
-
 def fit_bands(x: np.ndarray, y: np.ndarray, centres: list[float], pad: float) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and heights of overlapping bands: pseudo-Voigt peaks (one shape factor) on a line, fitted by
+    """Positions and heights of overlapping bands: Gaussian–Lorentzian peaks (seed Eq. 3.1, one Gaussian
+    fraction for all) on a line, fitted by
     ``scipy.optimize.least_squares`` over ``centres ± pad``; a centre that ends at its ± 4 cm⁻¹ bound is NaN."""
     window = (x >= centres[0] - pad) & (x <= centres[-1] + pad)
     xs, ys, k = x[window], y[window], len(centres)
@@ -86,7 +83,7 @@ def fit_bands(x: np.ndarray, y: np.ndarray, centres: list[float], pad: float) ->
     middle = float(xs.mean())
 
     def residual(p: np.ndarray) -> np.ndarray:
-        peaks = sum(p[j] * pseudo_voigt(xs, p[k + j], p[2 * k + j], p[3 * k]) for j in range(k))
+        peaks = sum(gaussian_lorentzian(xs, p[j], p[k + j], p[2 * k + j], p[3 * k]) for j in range(k))
         return p[-2] + p[-1] * (xs - middle) + peaks - yn
 
     p = least_squares(residual, start, bounds=(lower, upper)).x

@@ -243,14 +243,13 @@ def fit_neon(
             paired &= np.abs(residual) < settings.reject_sigma * max(scale, 0.05)
         if paired.sum() <= settings.poly_order + 1:
             break
-        span = (float(found[paired, 0].min()), float(found[paired, 0].max()))
-        new = np.polynomial.polynomial.polyfit(
-            scaled(found[paired, 0], span), reference[nearest[paired]] - found[paired, 0], settings.poly_order
+        lo, hi = float(found[paired, 0].min()), float(found[paired, 0].max())
+        coefficients = np.polynomial.polynomial.polyfit(
+            scaled(found[paired, 0], (lo, hi)), reference[nearest[paired]] - found[paired, 0], settings.poly_order
         )
         if np.array_equal(paired, used):
-            coefficients, (lo, hi) = new, span
             break
-        coefficients, used, (lo, hi) = new, paired, span
+        used = paired
     strong = np.argsort(found[:, 1])[::-1][: max(settings.min_lines, 10)]
     matched_fraction = used[strong].mean()
     if used.sum() < settings.min_lines or matched_fraction < settings.min_matched_fraction:
