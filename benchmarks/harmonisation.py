@@ -128,6 +128,7 @@ def calibrate(spectra: list) -> tuple[dict, float]:
         WavenumberSettings(**task["wavenumber"]),
         IntensitySettings(**task["intensity"]),
         task["share_wavenumber"],
+        task["zero_by"],
     )
     return groups, time.perf_counter() - start
 

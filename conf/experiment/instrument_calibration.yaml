@@ -13,6 +13,8 @@ task:
   neon: {material: neon}          # standards chosen by metadata (any column; a value or a list)
   silicon: {material: silicon}
   srm: {material: NIST_SRM}
+  # one silicon zero per laser (dataset folder = provider, device and laser): its optical paths share it
+  zero_by: [instrument]
   store: runs/instrument_calibration/ramanchada2
   wavenumber:
     poly_order: 2                 # correction polynomial in the instrument axis (532 nm lamps: few lines < 1440)

@@ -15,6 +15,7 @@ from sensorbot.experiments.base import RunContext
 from sensorbot.registry import DATASET, EXPERIMENT, PREPROCESS, build
 from sensorbot.spectra.instrument import intensity_calibration as ic
 from sensorbot.spectra.instrument import wavenumber_calibration as wc
+from sensorbot.spectra.instrument.instruments import calibrate_groups
 from sensorbot.spectra.model import Spectrum
 
 REPO = Path(__file__).resolve().parents[2]
@@ -124,6 +125,43 @@ def test_silicon_fixes_a_laser_wavelength_error() -> None:
     assert cal.silicon_offset == pytest.approx(3.1, abs=0.05)
 
 
+def test_optical_paths_of_one_laser_share_the_pooled_silicon_zero() -> None:
+    """The laser is 3.1 cm^-1 off on every path; path b's one silicon sample reads 1.2 cm^-1 further off."""
+    neon = synthetic()
+
+    def spectrum(instrument: str, path: str, material: str, band: float | None = None) -> Spectrum:
+        s = synthetic(band=band) if band is not None else neon
+        source = f"{instrument}_{path}_{material}_{band}.txt"
+        meta = {"instrument": instrument, "OP": path, "material": material, "laser_wl": 785, "source": source}
+        return Spectrum(s["reported"], s["y"], meta)
+
+    spectra = [
+        spectrum("X", "a", "neon"),
+        spectrum("X", "a", "silicon", wc.SILICON_SHIFT - 3.1),
+        spectrum("X", "a", "silicon", wc.SILICON_SHIFT - 3.12),
+        spectrum("X", "b", "neon"),
+        spectrum("X", "b", "silicon", wc.SILICON_SHIFT - 4.3),
+        spectrum("X", "c", "polystyrene"),  # no standard of its own: takes a's Neon fit and the pooled zero
+        spectrum("Y", "a", "neon"),
+        spectrum("Y", "a", "silicon", wc.SILICON_SHIFT - 4.3),
+    ]
+    settings = wc.WavenumberSettings(poly_order=3)
+    alone = calibrate_groups(spectra, wavenumber=settings)
+    assert alone["X_b"].wavenumber.silicon_offset == pytest.approx(4.3, abs=0.05)
+    pooled = calibrate_groups(spectra, wavenumber=settings, zero_by=["instrument"])
+    for group in ("X_a", "X_b"):
+        assert pooled[group].wavenumber.silicon_offset == pytest.approx(3.12, abs=0.05)
+        assert pooled[group].zero_from == ["X_a", "X_b"]
+        assert pooled[group].report()["silicon_zero_from"] == "X_a,X_b"
+    # X_c measured no silicon: it gets the pool's zero and adds nothing to it
+    assert pooled["X_c"].wavenumber.silicon_offset == pooled["X_a"].wavenumber.silicon_offset
+    # another instrument's laser is its own
+    assert pooled["Y_a"].wavenumber.silicon_offset == pytest.approx(4.3, abs=0.05)
+    assert pooled["Y_a"].zero_from == ["Y_a"]
+    with pytest.raises(ValueError, match=r"zero_by: group X_a has no metadata \['laser'\]"):
+        calibrate_groups(spectra, wavenumber=settings, zero_by=["laser"])
+
+
 def test_bad_standards_name_the_file() -> None:
     neon = synthetic()
     with pytest.raises(wc.StandardError, match=r"lamp_532\.txt: .*532 nm.*is the laser wavelength right"):
@@ -180,6 +218,10 @@ def test_instrument_calibration_experiment_and_calibrated_dataset(tmp_path: Path
     own = report.set_index("group").loc["ICV_BW785_100"]
     assert own["neon_file"] == "Ne_785nm_x20_50ms.txt" and own["n_lines_used"] >= 15
     assert own["neon_rms_residual_cm1"] < 0.5 and own["srm"] == "SRM2241"
+    # zero_by: [instrument]: the three objectives of the one 785 nm laser share one silicon zero
+    paths = report.set_index("group").loc[["ICV_BW785_020", "ICV_BW785_050", "ICV_BW785_100"]]
+    assert paths["silicon_offset_cm1"].nunique() == 1
+    assert set(paths["silicon_zero_from"]) == {"ICV_BW785_020,ICV_BW785_050,ICV_BW785_100"}
     # the "Neon" file of FNMT-B_BW785 is a NIST SRM spectrum: refused, by name
     bad = report.set_index("group").loc["FNMT-B_BW785_20x", "notes"]
     assert "NIST_785nm_100%_2500msx3_1.txt" in bad and "is this a Neon lamp spectrum" in bad

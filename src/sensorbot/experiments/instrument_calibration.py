@@ -46,6 +46,10 @@ class InstrumentCalibration(Experiment):
     share_wavenumber: Annotated[
         bool, Doc("a group without Neon takes another optical path's of the same instrument")
     ] = True
+    zero_by: Annotated[
+        list[str] | None,
+        Doc("metadata keys naming one laser: its optical paths share one silicon zero (null: each its own)"),
+    ] = None
     store: str | None = None
 
     def run(self, ctx: RunContext) -> dict[str, float]:
@@ -62,6 +66,7 @@ class InstrumentCalibration(Experiment):
             self.wavenumber or WavenumberSettings(),
             self.intensity or IntensitySettings(),
             self.share_wavenumber,
+            self.zero_by,
         )
         if not groups:
             raise ConfigError("task: no group of the dataset has a calibration standard matching neon/silicon/srm")

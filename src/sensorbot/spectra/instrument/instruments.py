@@ -6,6 +6,12 @@ standards are chosen by metadata (``neon: {material: neon}``, ``silicon: {materi
 with the most matched lines wins; the others' problems are reported) and silicon spectra; a group
 without a Neon spectrum takes the calibration of another group of the same instrument (same
 spectrometer, another objective) when ``share_wavenumber`` is on, zeroed on its own silicon spectra.
+With ``zero_by`` (metadata keys naming one laser, e.g. ``[instrument]``), the silicon zero is pooled: every
+group of one laser gets ``silicon_shift`` minus the median of the silicon positions that all of them
+measured, each on its own Neon-corrected axis. The zero error left after the Neon fit is the laser
+wavelength's, one number for every optical path the laser feeds, while a single path's silicon band
+also moves with that path's focus and sample (on the ramanchada2 B&W Tek 785 nm the three objectives'
+silicon bands spread over 0.8 cm⁻¹ on one Neon axis, their polystyrene bands over 0.1 cm⁻¹).
 The intensity calibration needs the
 group's own SRM spectrum (the response depends on the optical path). Calibrations are stored as JSON,
 ``<group>.wavenumber.json`` and ``<group>.intensity.json`` (group = the ``group_by`` values joined by
@@ -16,7 +22,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +71,7 @@ class GroupCalibration:
     laser_nm: float
     wavenumber: WavenumberCalibration | None = None
     wavenumber_from: str = ""
+    zero_from: list[str] = field(default_factory=list)
     intensity: IntensityCalibration | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -80,6 +87,7 @@ class GroupCalibration:
             "neon_rms_residual_cm1": w.rms_residual if w else float("nan"),
             "silicon_offset_cm1": w.silicon_offset if w else float("nan"),
             "n_silicon": len(w.silicon) if w else 0,
+            "silicon_zero_from": ",".join(self.zero_from),
             "srm": i.srm if i else "",
             "srm_file": Path(i.srm_file).name if i else "",
             "notes": " | ".join(self.notes),
@@ -95,6 +103,7 @@ def calibrate_groups(
     wavenumber: WavenumberSettings | None = None,
     intensity: IntensitySettings | None = None,
     share_wavenumber: bool = True,
+    zero_by: Sequence[str] | None = None,
 ) -> dict[str, GroupCalibration]:
     """Calibrate every group of ``spectra`` (module docs); groups without any standard are left out."""
     neon = neon if neon is not None else {"material": "neon"}
@@ -139,6 +148,16 @@ def calibrate_groups(
                         calib.notes.append(str(exc))
                         calib.wavenumber = donor
                     calib.wavenumber_from = donors[0].group
+    if zero_by is not None:
+        for name, members in groups.items():
+            missing = [k for k in zero_by if k not in members[0].metadata]
+            if missing:
+                raise ValueError(
+                    f"zero_by: group {name} has no metadata {missing} (its keys: {sorted(members[0].metadata)})"
+                )
+        laser = {name: group_name(members[0].metadata, zero_by) for name, members in groups.items()}
+        own = {name: {s[2] for s in silicons} for name, silicons in silicons_of.items()}
+        pool_zeros(result, laser, own, (wavenumber or WavenumberSettings()).silicon_shift)
     for name, members in sorted(groups.items()):
         calib = result[name]
         for s in (m for m in members if matches(m.metadata, srm)):
@@ -153,6 +172,35 @@ def calibrate_groups(
             except StandardError as exc:
                 calib.notes.append(str(exc))
     return {k: v for k, v in result.items() if v.wavenumber is not None or v.intensity is not None or v.notes}
+
+
+def pool_zeros(
+    result: Mapping[str, GroupCalibration],
+    laser: Mapping[str, str],
+    own_silicon: Mapping[str, set[str]],
+    silicon_shift: float,
+) -> None:
+    """Give all calibrated groups of one ``laser`` key the zero of every silicon position they measured
+    themselves (module docs); each group's ``zero_from`` lists the groups whose silicon set it."""
+    pools: dict[str, list[str]] = {}
+    for name, calib in result.items():
+        if calib.wavenumber is not None:
+            pools.setdefault(laser[name], []).append(name)
+    for names in pools.values():
+        # a group that kept its donor's zero (no silicon of its own) measured nothing to pool
+        measured = [
+            n
+            for n in names
+            if result[n].wavenumber.silicon
+            and {f["file"] for f in result[n].wavenumber.silicon} <= own_silicon.get(n, set())
+        ]
+        if not measured:
+            continue
+        positions = [f["position"] for n in measured for f in result[n].wavenumber.silicon]
+        offset = float(silicon_shift - np.median(positions))
+        for n in names:
+            result[n].wavenumber = replace(result[n].wavenumber, silicon_offset=offset)
+            result[n].zero_from = measured
 
 
 def store(calibrations: Mapping[str, GroupCalibration], folder: Path) -> list[Path]:

@@ -23,7 +23,8 @@ that ramanchada2 implements) has two parts, implemented here:
 2. **Silicon** (its first-order phonon band at ``silicon_shift`` = 520.45 cm⁻¹): the residual zero
    error, mostly the laser wavelength's, is a constant in shift. The band of every silicon spectrum is
    fitted (Lorentzian plus linear background) on the Neon-corrected axis; the median of
-   ``520.45 − position`` is added.
+   ``520.45 − position`` is added (over the silicon spectra of every optical path of the laser when the
+   instrument calibration pools them, :mod:`sensorbot.spectra.instrument.instruments`).
 
 Bad standards are errors that name the file: a saturated lamp (a flat top of ``saturation_points``
 points within 0.1 % of the maximum), too few lines (``min_lines``), or fewer than ``min_matched_fraction``
