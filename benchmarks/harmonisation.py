@@ -19,7 +19,10 @@ Parts (``--parts``, default all):
   conf/evaluator/nested_mouse_colon.yaml (derivative order, baseline, normalisation, classifier), with
   the best non-nested figure of the same search; goal: outer balanced accuracy ≥ 0.85.
 - ``rampp``: RaMPP fresh water + references → sea water with LDA, SVM and MLP on one pipeline
-  (conf/experiment/raman_evaluate_rampp.yaml); goal: all ≥ 0.99.
+  (conf/experiment/raman_evaluate_rampp.yaml: the biofilm's polyene bands excluded, then SNV), beside the
+  earlier SNV-only pipeline; goal: all ≥ 0.99. The excluded bands were placed after the sea-water spectra
+  that SNV-only misclassified had been looked at, so the sea-water figure of that pipeline is not an
+  independent test.
 
 Prints absolute figures and the load average (``os.getloadavg``). Not a test: the machine is shared.
 
@@ -315,27 +318,31 @@ def rampp_part() -> None:
     print(f"\n== RaMPP fresh water + references -> sea water ({load()})")
     experiment = yaml.safe_load((REPO / "conf" / "experiment" / "raman_evaluate_rampp.yaml").read_text())
     evaluator = load_option(REPO / "conf" / "evaluator" / "rampp_water.yaml")
-    preprocess = yaml.safe_load((REPO / "conf" / "preprocess" / "snv.yaml").read_text())
     feature = load_option(REPO / "conf" / "feature" / "pca.yaml")
     task = {"name": "raman_evaluate", "resample": experiment["task"]["resample"]}
-    for name in ("lda", "svm", "mlp"):
-        classifier = load_option(REPO / "conf" / "classifier" / f"{name}.yaml")
-        cfg = {
-            "dataset": {"name": "rampp"},
-            "preprocess": preprocess,
-            "feature": feature,
-            "classifier": classifier,
-            "evaluator": evaluator,
-            "task": task,
-        }
-        with tempfile.TemporaryDirectory() as tmp:
-            ctx = RunContext(cfg=OmegaConf.create(cfg), output_dir=Path(tmp))
-            metrics = build(EXPERIMENT, ctx.cfg.task).run(ctx)
-        verdict = "PASS" if metrics["accuracy"] >= 0.99 else "fail"
-        print(
-            f"snv + pca(0.95) + {name}: accuracy {metrics['accuracy']:.4f}, balanced "
-            f"{metrics['balanced_accuracy']:.4f} {verdict}"
-        )
+    pipelines = {
+        "snv (the earlier pipeline)": load_option(REPO / "conf" / "preprocess" / "snv.yaml"),
+        "polyene_excluded (the experiment's)": chosen_option(experiment, "preprocess"),
+    }
+    for label, preprocess in pipelines.items():
+        for name in ("lda", "svm", "mlp"):
+            classifier = load_option(REPO / "conf" / "classifier" / f"{name}.yaml")
+            cfg = {
+                "dataset": {"name": "rampp"},
+                "preprocess": preprocess,
+                "feature": feature,
+                "classifier": classifier,
+                "evaluator": evaluator,
+                "task": task,
+            }
+            with tempfile.TemporaryDirectory() as tmp:
+                ctx = RunContext(cfg=OmegaConf.create(cfg), output_dir=Path(tmp))
+                metrics = build(EXPERIMENT, ctx.cfg.task).run(ctx)
+            verdict = "PASS" if metrics["accuracy"] >= 0.99 else "fail"
+            print(
+                f"{label} + pca(0.95) + {name}: accuracy {metrics['accuracy']:.4f}, balanced "
+                f"{metrics['balanced_accuracy']:.4f} {verdict}"
+            )
 
 
 def main() -> None:

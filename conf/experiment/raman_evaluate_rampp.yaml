@@ -5,8 +5,8 @@ defaults:
   - raman_evaluate
   - override /dataset: rampp
   - override /evaluator: rampp_water
-  # RaMPP spectra are already processed (scaled 0..1); standard normal variate evens out the sea-water spectra.
-  - override /preprocess: snv
+  # RaMPP spectra are already processed (scaled 0..1): the biofilm's polyene bands are excluded, then SNV.
+  - override /preprocess: polyene_excluded
   - _self_
 
 task:

@@ -89,6 +89,10 @@ def test_region_and_band_outside_the_axis_are_refused() -> None:
         build(PREPROCESS, {"name": "normalize_band", "start": 100, "stop": 200}).transform(spectra(), AXIS)
     with pytest.raises(ConfigError, match="must be greater"):
         Pipeline.from_config([{"name": "crop", "start": 900, "stop": 800}])
+    with pytest.raises(ConfigError, match=r"bands: \[1200, 1100\]: stop must be greater than start"):
+        Pipeline.from_config([{"name": "exclude", "bands": [[1200, 1100]]}])
+    with pytest.raises(ConfigError, match=r"preprocess.*bands.*list\[tuple\[float, float\]\]"):
+        Pipeline.from_config([{"name": "exclude", "bands": [[1200]]}])
 
 
 def test_artifact_from_a_file(tmp_path) -> None:  # noqa: ANN001 - pytest fixture

@@ -31,6 +31,7 @@ STEP_CONFIGS = {
     "snv": {},
     "normalize_band": {"start": 1400.0, "stop": 1500.0},
     "crop": {"start": 700.0, "stop": 1700.0},
+    "exclude": {"bands": [[700.0, 800.0], [1100.0, 1170.0]]},
     "bin": {"start": 700.0, "stop": 1700.0, "step": 2.0},
     "savgol": {"window": 11, "polyorder": 3, "deriv": 1},
     "emsc": {"poly_order": 3},
@@ -280,6 +281,18 @@ def test_morphological_radius_can_follow_fs(reference_cases: list[ReferenceCase]
     step = Morphological2D(radius_from_fs=True, fs_radii=[120, 90, 60, 40, 30, 20])
     step.transform(X, c0.wavenumbers)
     assert step.radius_.tolist() == [60, 90]  # FS 2.4 -> third interval, FS 0.23 -> second
+
+
+def test_exclude_drops_the_points_of_every_band_and_keeps_the_rest(batch: tuple[np.ndarray, np.ndarray]) -> None:
+    X, axis = batch
+    step = build(PREPROCESS, {"name": "exclude", "bands": [[1100, 1170], [800, 900.5]]})
+    out, new = step.fit_transform(X, axis)
+    keep = ~(((axis >= 800) & (axis <= 900.5)) | ((axis >= 1100) & (axis <= 1170)))
+    assert 0 < np.count_nonzero(~keep) < axis.size
+    np.testing.assert_array_equal(new, axis[keep])
+    np.testing.assert_array_equal(out, X[:, keep])
+    with pytest.raises(ValueError, match=r"exclude: the bands .* leave 0 points of the axis"):
+        build(PREPROCESS, {"name": "exclude", "bands": [[0, 10000]]}).transform(X, axis)
 
 
 def test_crop_and_bin(batch: tuple[np.ndarray, np.ndarray]) -> None:

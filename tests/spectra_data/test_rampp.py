@@ -4,7 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sensorbot.registry import DATASET, ConfigError, build
+from sensorbot.experiments.base import RunContext
+from sensorbot.precheck import compose
+from sensorbot.registry import DATASET, EXPERIMENT, ConfigError, build
 
 
 def test_embedded_rampp_counts_labels_and_water():
@@ -32,3 +34,17 @@ def test_missing_path_is_a_config_error_naming_key_and_path():
             where="dataset",
             source="conf/dataset/rampp.yaml",
         )
+
+
+@pytest.mark.parametrize(("preprocess", "wrong"), [("polyene_excluded", 0), ("snv", 1)])
+def test_sea_water_classifies_once_the_biofilm_polyene_bands_are_excluded(tmp_path, preprocess, wrong):
+    # the experiment's pipeline excludes the polyene bands; with SNV alone LDA takes sea-water PP V4, whose
+    # strongest bands are its biofilm's (1124 and 1500 cm^-1), for polystyrene
+    cfg = compose(["experiment=raman_evaluate_rampp", "classifier=lda", f"preprocess={preprocess}"])
+    if preprocess == "polyene_excluded":
+        assert cfg.preprocess == compose(["experiment=raman_evaluate_rampp"]).preprocess
+    ctx = RunContext(cfg=cfg, output_dir=tmp_path)
+    metrics = build(EXPERIMENT, cfg.task, where="task").run(ctx)
+    assert metrics["n_spectra_tested"] == 54
+    assert round((1 - metrics["accuracy"]) * 54) == wrong
+    assert metrics["accuracy.PP"] == (1.0 if wrong == 0 else 0.8)

@@ -1,4 +1,10 @@
-"""Axis steps: ``crop`` to a wavenumber range and ``bin`` onto a common axis, so a pipeline is complete in YAML.
+"""Axis steps: ``crop`` to a wavenumber range, ``exclude`` bands from it, and ``bin`` onto a common axis, so a
+pipeline is complete in YAML.
+
+``exclude`` drops the points inside given bands, the chemometric "variable exclusion" of a known
+interferent: the polyene (carotenoid) bands of a biofilm on environmental microplastics (ν1 C=C near
+1500–1530 cm⁻¹, ν2 C–C near 1120–1160 cm⁻¹ and their overtone and combination bands), a window or
+substrate band, a region of atmospheric lines.
 
 ``bin`` calls :func:`sensorbot.spectra.binning.resample` (bin averaging or linear interpolation onto
 ``start, start+step, ..., stop`` cm⁻¹; never extrapolates: an axis that does not cover the range is
@@ -32,6 +38,34 @@ class Crop(WavenumberRange, PreprocessStep):
                 f"{wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1"
             )
         return np.ascontiguousarray(X[:, keep]), wavenumbers[keep].copy()
+
+
+@PREPROCESS.register("exclude")
+@declared
+class Exclude(PreprocessStep):
+    """Drop the points inside every ``[start, stop]`` band of ``bands`` (cm⁻¹); the rest of the axis is kept."""
+
+    bands: Annotated[list[tuple[float, float]], Unit("cm⁻¹"), Doc("[start, stop] pairs, start < stop")]
+
+    def check_relations(self) -> None:
+        if not self.bands:
+            raise ValueError("bands: give at least one [start, stop] band to exclude")
+        for start, stop in self.bands:
+            if not stop > start:
+                raise ValueError(f"bands: [{start:g}, {stop:g}]: stop must be greater than start (cm^-1)")
+
+    def _transform(
+        self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        drop = np.zeros(wavenumbers.size, dtype=bool)
+        for start, stop in self.bands:
+            drop |= (wavenumbers >= start) & (wavenumbers <= stop)
+        if np.count_nonzero(~drop) < 2:
+            raise ValueError(
+                f"exclude: the bands {self.bands} leave {np.count_nonzero(~drop)} points of the axis "
+                f"{wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1"
+            )
+        return np.ascontiguousarray(X[:, ~drop]), wavenumbers[~drop].copy()
 
 
 @PREPROCESS.register("bin")
