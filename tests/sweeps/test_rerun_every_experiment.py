@@ -29,7 +29,7 @@ TARGETS = "task.plan={kind: targets, targets_mm: [[-25,-20,0],[25,-20,0],[0,0,0]
 EXPERIMENTS: dict[str, list[str]] = {
     "library_import": ["task.url={root}/library.db"],
     "library_query": ["dataset.url={root}/library.db", "task.export=none"],
-    "instrument_calibration": ["task.store={root}/calibrations"],
+    "instrument_calibration": ["task.store={root}/calibrations", "dataset.instruments=[ICV_BW785]"],
     "groups_setops": [],
     "preprocess_only": ["dataset=rampp", "preprocess=default"],
     "background_benchmark": [
