@@ -112,7 +112,14 @@ def calibrate_groups(
     groups: dict[str, list[Spectrum]] = {}
     for s in spectra:
         groups.setdefault(group_name(s.metadata, group_by), []).append(s)
+    for name, members in groups.items():
+        missing = [k for k in zero_by or () if k not in members[0].metadata]
+        if missing:
+            raise ValueError(
+                f"zero_by: group {name} has no metadata {missing} (its keys: {sorted(members[0].metadata)})"
+            )
     result: dict[str, GroupCalibration] = {}
+    zeroed_on_own: set[str] = set()  # the groups whose silicon offset comes from their own silicon spectra
     silicons_of: dict[str, list[tuple[np.ndarray, np.ndarray, str]]] = {}
     for name, members in sorted(groups.items()):
         first = members[0].metadata
@@ -132,6 +139,8 @@ def calibrate_groups(
         if fits:
             calib.wavenumber = max(fits, key=lambda c: (sum(bool(r["used"]) for r in c.lines), -c.rms_residual))
             calib.wavenumber_from = name
+            if silicons:
+                zeroed_on_own.add(name)
         result[name] = calib
     if share_wavenumber:
         for calib in result.values():
@@ -144,20 +153,15 @@ def calibrate_groups(
                     donor = donors[0].wavenumber
                     try:
                         calib.wavenumber = zero_on_silicon(donor, own, wavenumber) if own else donor
+                        if own:
+                            zeroed_on_own.add(calib.group)
                     except StandardError as exc:
                         calib.notes.append(str(exc))
                         calib.wavenumber = donor
                     calib.wavenumber_from = donors[0].group
     if zero_by is not None:
-        for name, members in groups.items():
-            missing = [k for k in zero_by if k not in members[0].metadata]
-            if missing:
-                raise ValueError(
-                    f"zero_by: group {name} has no metadata {missing} (its keys: {sorted(members[0].metadata)})"
-                )
         laser = {name: group_name(members[0].metadata, zero_by) for name, members in groups.items()}
-        own = {name: {s[2] for s in silicons} for name, silicons in silicons_of.items()}
-        pool_zeros(result, laser, own, (wavenumber or WavenumberSettings()).silicon_shift)
+        pool_zeros(result, laser, zeroed_on_own, (wavenumber or WavenumberSettings()).silicon_shift)
     for name, members in sorted(groups.items()):
         calib = result[name]
         for s in (m for m in members if matches(m.metadata, srm)):
@@ -177,23 +181,18 @@ def calibrate_groups(
 def pool_zeros(
     result: Mapping[str, GroupCalibration],
     laser: Mapping[str, str],
-    own_silicon: Mapping[str, set[str]],
+    zeroed_on_own: set[str],
     silicon_shift: float,
 ) -> None:
-    """Give all calibrated groups of one ``laser`` key the zero of every silicon position they measured
-    themselves (module docs); each group's ``zero_from`` lists the groups whose silicon set it."""
+    """Give all calibrated groups of one ``laser`` key the zero of the silicon positions of those among them
+    in ``zeroed_on_own`` (module docs); each group's ``zero_from`` lists the groups whose silicon set it."""
     pools: dict[str, list[str]] = {}
     for name, calib in result.items():
         if calib.wavenumber is not None:
             pools.setdefault(laser[name], []).append(name)
     for names in pools.values():
         # a group that kept its donor's zero (no silicon of its own) measured nothing to pool
-        measured = [
-            n
-            for n in names
-            if result[n].wavenumber.silicon
-            and {f["file"] for f in result[n].wavenumber.silicon} <= own_silicon.get(n, set())
-        ]
+        measured = [n for n in names if n in zeroed_on_own]
         if not measured:
             continue
         positions = [f["position"] for n in measured for f in result[n].wavenumber.silicon]

@@ -23,6 +23,16 @@ from sensorbot.spectra.binning import resample
 from sensorbot.spectra.preprocessing.base import PreprocessStep, WavenumberRange
 
 
+def kept_points(X: np.ndarray, wavenumbers: np.ndarray, keep: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """The columns of ``X`` and points of the axis where ``keep`` is true; fewer than 2 is an error that
+    starts with ``what``."""
+    if np.count_nonzero(keep) < 2:
+        raise ValueError(
+            f"{what} {np.count_nonzero(keep)} points of the axis {wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1"
+        )
+    return np.ascontiguousarray(X[:, keep]), wavenumbers[keep].copy()
+
+
 @PREPROCESS.register("crop")
 @declared
 class Crop(WavenumberRange, PreprocessStep):
@@ -32,12 +42,7 @@ class Crop(WavenumberRange, PreprocessStep):
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:
         keep = (wavenumbers >= self.start) & (wavenumbers <= self.stop)
-        if np.count_nonzero(keep) < 2:
-            raise ValueError(
-                f"crop: [{self.start:g}, {self.stop:g}] cm^-1 keeps {np.count_nonzero(keep)} points of the axis "
-                f"{wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1"
-            )
-        return np.ascontiguousarray(X[:, keep]), wavenumbers[keep].copy()
+        return kept_points(X, wavenumbers, keep, f"crop: [{self.start:g}, {self.stop:g}] cm^-1 keeps")
 
 
 @PREPROCESS.register("exclude")
@@ -60,12 +65,7 @@ class Exclude(PreprocessStep):
         drop = np.zeros(wavenumbers.size, dtype=bool)
         for start, stop in self.bands:
             drop |= (wavenumbers >= start) & (wavenumbers <= stop)
-        if np.count_nonzero(~drop) < 2:
-            raise ValueError(
-                f"exclude: the bands {self.bands} leave {np.count_nonzero(~drop)} points of the axis "
-                f"{wavenumbers[0]:g}..{wavenumbers[-1]:g} cm^-1"
-            )
-        return np.ascontiguousarray(X[:, ~drop]), wavenumbers[~drop].copy()
+        return kept_points(X, wavenumbers, ~drop, f"exclude: the bands {self.bands} leave")
 
 
 @PREPROCESS.register("bin")
