@@ -179,7 +179,8 @@ def wavenumber_part(spectra: list, groups: dict, seconds: float) -> None:
         si = silicon[0]
         keep = (si.wavenumbers > 420) & (si.wavenumbers < 620)
         before, _ = bands(s.wavenumbers, s.intensities)
-        after, _ = bands(g.wavenumber.apply(s.wavenumbers), s.intensities)
+        axis, kept = g.wavenumber.calibrate(s.wavenumbers)
+        after, _ = bands(axis[kept], s.intensities[kept])
         rows.append((g.group, s.metadata["name"], before, after))
         cases.append(
             {
@@ -233,9 +234,10 @@ def intensity_part(spectra: list, groups: dict) -> None:
         g = groups.get(group_name(s.metadata, task["group_by"]))
         if s.metadata["material"] != "polystyrene" or g is None or g.intensity is None or g.wavenumber is None:
             continue
-        axis = g.wavenumber.apply(s.wavenumbers)
-        _, h_before = bands(axis, s.intensities)
-        cut, corrected = g.intensity.apply(axis, s.intensities)
+        axis, kept = g.wavenumber.calibrate(s.wavenumbers)
+        axis, y = axis[kept], s.intensities[kept]
+        _, h_before = bands(axis, y)
+        cut, corrected = g.intensity.apply(axis, y)
         _, h_after = bands(cut, corrected)
         ratios = lambda h: np.array([h[0] / h[1], h[4] / h[1]])  # noqa: E731 - two ratios of one vector
         # the correction's own ratios: equal corrections on two instruments cannot move their PS ratios apart

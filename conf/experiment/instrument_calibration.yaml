@@ -28,6 +28,11 @@ task:
     saturation_points: 3
     silicon_shift: 520.45         # cm^-1
     silicon_window: 25.0
+    # stitched (multi-window) spectra: each detector window its own line through its Neon lines, where the
+    # lines' leave-one-out miss says so (auto; always; never)
+    windows: auto
+    window_order: 1
+    seam_step_change: 0.02        # relative change of the point spacing that marks a seam between windows
   intensity:
     dark: 0.0                     # counts; B&W Tek exports are dark-subtracted
     smooth_cm: 60.0

@@ -162,6 +162,72 @@ def test_optical_paths_of_one_laser_share_the_pooled_silicon_zero() -> None:
         calibrate_groups(spectra, wavenumber=settings, zero_by=["laser"])
 
 
+def stitched_lamp() -> dict[str, np.ndarray]:
+    """A Neon lamp at 785 nm stitched from three detector windows (a multi-window acquisition): each window
+    has its own spacing and its own error (offset and slope, cm⁻¹), and the axis is written with two decimals."""
+    windows = [
+        (150.0, 1150.0, 1.2437, 0.6, 0.001),
+        (1150.3, 2150.0, 0.9871, -0.9, -0.0015),
+        (2150.2, 3100.0, 0.8113, 0.3, 0.0),
+    ]
+    reported, shift = [], []
+    for start, stop, step, offset, slope in windows:
+        x = np.arange(start, stop, step)
+        reported.append(x)
+        shift.append(x + offset + slope * (x - (start + stop) / 2))
+    reported, shift = np.round(np.concatenate(reported), 2), np.concatenate(shift)
+    lines = wc.neon_lines()
+    centres = wc.shift_of_wavelength(785.0, lines["wavelength_nm"].to_numpy())
+    keep = (centres > 150) & (centres < 3100)
+    y = np.full(reported.size, 50.0)
+    for c, h in zip(centres[keep], lines["relative_intensity"].to_numpy()[keep], strict=True):
+        y += 40.0 * h * np.exp(-0.5 * ((shift - c) / 2.5) ** 2)
+    return {"reported": reported, "shift": shift, "y": y + np.random.default_rng(3).normal(0, 2.0, reported.size)}
+
+
+def test_a_stitched_lamp_is_calibrated_window_by_window() -> None:
+    lamp = stitched_lamp()
+    assert wc.find_seams(lamp["reported"], 0.02) == pytest.approx([1149.5, 2149.7], abs=1.5)
+    cal = wc.calibrate_wavenumber((lamp["reported"], lamp["y"], "stitched.txt"), 785.0, [])
+    # the Neon lines alone choose the window model: one polynomial cannot follow the jumps between windows
+    assert cal.loo_rms["windows"] < 0.05 < 0.3 < cal.loo_rms["global"], cal.loo_rms
+    assert [w["lines"] >= 3 for w in cal.windows] == [True, True, True]
+    used = np.array([r["measured"] for r in cal.lines if r["used"]])
+    covered = (lamp["reported"] >= used.min()) & (lamp["reported"] <= used.max())
+    # a seam without an irregular step (a bare change of spacing) is placed to within a point
+    for seam in cal.windows[0]["stop"], cal.windows[1]["stop"]:
+        covered[np.abs(lamp["reported"] - seam) < 1.5] = False
+    error = cal.apply(lamp["reported"]) - lamp["shift"]
+    assert np.abs(error[covered]).max() <= 0.05, np.abs(error[covered]).max()
+    never = wc.calibrate_wavenumber(
+        (lamp["reported"], lamp["y"], "stitched.txt"), 785.0, [], wc.WavenumberSettings(windows="never")
+    )
+    assert never.windows == [] and np.abs(never.apply(lamp["reported"]) - lamp["shift"])[covered].max() > 0.5
+    # window 2 now starts below window 1's end: its overlapping points go, the axis ascends
+    axis, keep = cal.calibrate(lamp["reported"])
+    assert 0 < np.count_nonzero(~keep) < 5 and np.all(np.diff(axis[keep]) > 0)
+    path = Path(os.environ.get("TMPDIR", "/tmp")) / f"wt_stitched_{os.getpid()}.json"
+    path.write_text(cal.to_json())
+    json_constants = []
+    __import__("json").loads(path.read_text(), parse_constant=json_constants.append)
+    assert json_constants == []  # open window ends are null, not Infinity: strict JSON
+    step = build(PREPROCESS, {"name": "wavenumber_calibration", "file": str(path)})
+    X, stepped = step.fit_transform(lamp["y"][None, :], lamp["reported"])
+    np.testing.assert_array_equal(stepped, axis[keep])
+    np.testing.assert_array_equal(X[0], lamp["y"][keep])
+    path.unlink()
+    # a single-window spectrum of the instrument (no seams of its own) gets the global polynomial
+    single = np.round(np.linspace(200.0, 3000.0, 1400), 2)
+    np.testing.assert_allclose(cal.apply(single), cal.neon_only(single, windows=False) + cal.silicon_offset)
+
+
+def test_six_significant_digits_are_not_seams() -> None:
+    # exports with six significant digits write 999.852 and 1000.14: the rounding step grows tenfold at 1000
+    assert wc.written_steps(np.array([988.739, 1000.14, 1016.0])).tolist() == [0.001, 0.01, 1.0]
+    axis = np.array([float(f"{v:.6g}") for v in 120.113 + 0.2913 * np.arange(8000)])
+    assert wc.find_seams(axis, 0.02) == []
+
+
 def test_bad_standards_name_the_file() -> None:
     neon = synthetic()
     with pytest.raises(wc.StandardError, match=r"lamp_532\.txt: .*532 nm.*is the laser wavelength right"):

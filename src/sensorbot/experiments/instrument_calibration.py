@@ -116,7 +116,11 @@ class InstrumentCalibration(Experiment):
                 lines = pd.DataFrame(w.lines)
                 # the lines' range and, below it, the tangent down to the silicon band
                 x = np.linspace(min(w.domain[0], SILICON_SHIFT - 100.0), w.domain[1], 400)
-                curve.plot(x, w.apply(x) - x, color="k", lw=1, label="correction (Neon + Si)")
+                # the window curves as a stitched spectrum of the instrument gets them, seams dotted
+                corrected = w.neon_only(x, windows=True) + w.silicon_offset
+                curve.plot(x, corrected - x, color="k", lw=1, label="correction (Neon + Si)")
+                for seam in (win["stop"] for win in w.windows[:-1]):
+                    curve.axvline(seam, color="0.6", lw=0.6, ls=":")
                 used = lines["used"].astype(bool)
                 curve.plot(
                     lines["measured"][used],

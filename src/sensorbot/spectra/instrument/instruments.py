@@ -85,6 +85,9 @@ class GroupCalibration:
             "neon_file": Path(w.neon_file).name if w else "",
             "n_lines_used": sum(bool(r["used"]) for r in w.lines) if w else 0,
             "neon_rms_residual_cm1": w.rms_residual if w else float("nan"),
+            "n_windows": len(w.windows) if w else 0,
+            "neon_loo_rms_global_cm1": w.loo_rms.get("global", float("nan")) if w else float("nan"),
+            "neon_loo_rms_windows_cm1": w.loo_rms.get("windows", float("nan")) if w else float("nan"),
             "silicon_offset_cm1": w.silicon_offset if w else float("nan"),
             "n_silicon": len(w.silicon) if w else 0,
             "silicon_zero_from": ",".join(self.zero_from),
@@ -165,12 +168,15 @@ def calibrate_groups(
     for name, members in sorted(groups.items()):
         calib = result[name]
         for s in (m for m in members if matches(m.metadata, srm)):
-            axis = calib.wavenumber.apply(s.wavenumbers) if calib.wavenumber else s.wavenumbers
+            axis, y = s.wavenumbers, s.intensities
+            if calib.wavenumber:
+                axis, keep = calib.wavenumber.calibrate(axis)
+                axis, y = axis[keep], y[keep]
             if calib.wavenumber is None:
                 calib.notes.append(f"{spectrum_name(s)}: intensity calibrated on the uncalibrated axis")
             try:
                 calib.intensity = calibrate_intensity(
-                    axis, s.intensities, calib.laser_nm, spectrum_name(s), settings=intensity, instrument=name
+                    axis, y, calib.laser_nm, spectrum_name(s), settings=intensity, instrument=name
                 )
                 break
             except StandardError as exc:
@@ -229,7 +235,8 @@ def apply_calibrations(
         wave_file, int_file = folder / f"{name}.wavenumber.json", folder / f"{name}.intensity.json"
         meta["wavenumber_calibrated"] = wave_file.is_file()
         if wave_file.is_file():
-            axis = WavenumberCalibration.load(wave_file).apply(axis)
+            axis, keep = WavenumberCalibration.load(wave_file).calibrate(axis)
+            axis, y = axis[keep], y[keep]
         meta["intensity_calibrated"] = bool(intensity and int_file.is_file())
         if meta["intensity_calibrated"]:
             axis, y = IntensityCalibration.load(int_file).apply(axis, y)

@@ -20,6 +20,17 @@ that ramanchada2 implements) has two parts, implemented here:
    lamp has one or two lines below ~1440 cm⁻¹, a filtered lamp spectrum none below the filter edge).
    The calibrated axis is ``x + correction(x)`` — the instrument's own axis in, the true shift out,
    for any spectrum of that instrument whatever its export range.
+
+   **Stitched spectra.** A spectrum taken in several detector windows (the grating moved between them,
+   as Horiba's multi-window acquisitions do) carries each window's own error: the Neon residuals of one
+   polynomial jump at the seams (up to 1.5 cm⁻¹ on the 633 nm Horiba of the ramanchada2 data). The seams
+   are found on the axis itself (:func:`find_seams`: the point spacing jumps), and each window gets its
+   own polynomial of ``window_order`` through its matched lines (at least ``window_order + 2`` of them;
+   fewer: the global polynomial shifted onto them; none: the global polynomial), fitted inside the same
+   pairing and rejection loop. With ``windows: auto`` the model whose leave-one-line-out RMS over the
+   Neon lines is smaller is kept, so the standard alone decides. A spectrum whose own axis has no seams
+   gets the global polynomial; where corrected windows overlap, the later window's overlapping points
+   are dropped so that the axis ascends (:meth:`WavenumberCalibration.calibrate`).
 2. **Silicon** (its first-order phonon band at ``silicon_shift`` = 520.45 cm⁻¹): the residual zero
    error, mostly the laser wavelength's, is a constant in shift. The band of every silicon spectrum is
    fitted (Lorentzian plus linear background) on the Neon-corrected axis; the median of
@@ -38,7 +49,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -46,6 +57,7 @@ from numpy.polynomial import polynomial as P
 from pybaselines import Baseline
 from pydantic import ConfigDict
 from pydantic.dataclasses import dataclass as pydantic_dataclass
+from scipy.ndimage import median_filter
 from scipy.optimize import curve_fit
 from scipy.signal import find_peaks
 
@@ -122,6 +134,101 @@ def fit_line(
     return float(p[1]), float(p[0])
 
 
+def written_steps(x: np.ndarray) -> np.ndarray:
+    """Per axis value, the decimal step it was written with (0.01 for ``1144.32``, 0.001 for ``988.739``; 0
+    beyond 1e-6): exports that keep six significant digits change it along the axis."""
+    x = np.asarray(x, dtype=float)
+    step = np.zeros_like(x)
+    for digits in range(6, -1, -1):
+        scaled_x = x * 10.0**digits
+        step[np.abs(scaled_x - np.round(scaled_x)) < 1e-3] = 10.0**-digits
+    return step
+
+
+def find_seams(x: np.ndarray, step_change: float) -> list[float]:
+    """Axis values (cm⁻¹) between the detector windows of a stitched spectrum (a multi-window acquisition):
+    where a point spacing departs from its 11-point running median, or the median spacing of the 5 steps after
+    a point from that of the 5 before it, by more than ``step_change`` of the spacing and by more than 2.5 of
+    the nearby values' rounding step. A window's own spacing changes smoothly; flagged steps less than 6
+    apart are one seam, placed at the middle of its most irregular step."""
+    x = np.asarray(x, dtype=float)
+    dx = np.diff(x)
+    local = median_filter(dx, size=11, mode="nearest")
+    # the median: a value that happens to end in zeros (1016.00) looks written more coarsely than it was
+    written = median_filter(written_steps(x), size=11, mode="nearest")
+    limit = np.maximum(step_change * local, 2.5 * np.maximum(written[:-1], written[1:]))
+    fives = np.lib.stride_tricks.sliding_window_view(np.pad(dx, 5, mode="edge"), 5)
+    level = np.abs(np.median(fives[6 : 6 + dx.size], axis=1) - np.median(fives[: dx.size], axis=1))
+    jumps = np.flatnonzero((np.abs(dx - local) > limit) | (level > limit))
+    if jumps.size == 0:
+        return []
+    runs = np.split(jumps, np.flatnonzero(np.diff(jumps) > 5) + 1)
+    # the seam is the run's most irregular step (the join of two windows); a bare change of spacing keeps the
+    # 5-step medians apart over a few steps, whose middle one is the join
+    odd = (np.abs(dx - local) + level) / limit
+    seams = [run[odd[run] >= 0.999 * odd[run].max()] for run in runs]
+    return [float((x[i] + x[i + 1]) / 2) for i in (ties[ties.size // 2] for ties in seams)]
+
+
+def fit_polynomial(measured: np.ndarray, reference: np.ndarray, order: int) -> tuple[tuple[float, float], list[float]]:
+    """Domain (the lines' range) and coefficients of the polynomial ``reference − measured`` in ``scaled``."""
+    domain = (float(measured.min()), float(measured.max()))
+    return domain, [float(c) for c in P.polyfit(scaled(measured, domain), reference - measured, order)]
+
+
+def leave_one_line_out(
+    measured: np.ndarray, reference: np.ndarray, seams: Sequence[float], order: int, window_order: int
+) -> float:
+    """RMS (cm⁻¹) of each matched line's miss when the curve (one polynomial, or with ``seams`` the windows'
+    own curves of :func:`fit_windows`) is fitted without it; NaN with too few lines. The Neon lines alone
+    choose the model this way, so the choice never sees the spectra it is applied to."""
+    misses = []
+    for i in range(measured.size):
+        m, r = np.delete(measured, i), np.delete(reference, i)
+        if m.size <= order + 1:
+            return float("nan")
+        domain, coefficients = fit_polynomial(m, r, order)
+        windows = fit_windows(m, r, seams, domain, coefficients, window_order) if seams else []
+        curve = WavenumberCalibration("", 0.0, domain, coefficients, windows=windows)
+        misses.append(reference[i] - curve.neon_only(measured[i : i + 1])[0])
+    return float(np.sqrt(np.mean(np.square(misses)))) if misses else float("nan")
+
+
+def fit_windows(
+    measured: np.ndarray,
+    reference: np.ndarray,
+    seams: Sequence[float],
+    domain: tuple[float, float],
+    coefficients: Sequence[float],
+    order: int,
+) -> list[dict[str, Any]]:
+    """One correction per detector window between ``seams`` from the matched lines inside it: a polynomial of
+    ``order`` when the window holds at least ``order + 2`` lines, else the global polynomial shifted onto its
+    one or more lines; a window without lines keeps the global polynomial (and gets no entry)."""
+    edges = [-np.inf, *seams, np.inf]
+    windows = []
+    for start, stop in zip(edges[:-1], edges[1:], strict=True):
+        inside = (measured >= start) & (measured < stop)
+        m, r = measured[inside], reference[inside]
+        if m.size == 0:
+            continue
+        if m.size >= order + 2 and np.ptp(m) > 0:
+            own = (float(m.min()), float(m.max()))
+            fitted = P.polyfit(scaled(m, own), r - m, order)
+            entry = {"domain": list(own), "coefficients": [float(c) for c in fitted], "lines": int(m.size)}
+        else:
+            shift = float(np.mean(r - m - correction(m, domain, coefficients)))
+            shifted = [float(coefficients[0]) + shift, *map(float, coefficients[1:])]
+            entry = {"domain": list(domain), "coefficients": shifted, "lines": int(m.size)}
+        # open ends are None, not ±inf, so that the stored calibration is strict JSON
+        ends = {
+            "start": float(start) if np.isfinite(start) else None,
+            "stop": float(stop) if np.isfinite(stop) else None,
+        }
+        windows.append(ends | entry)
+    return windows
+
+
 def check_not_saturated(y: np.ndarray, what: str, points: int, rtol: float = 1e-3) -> None:
     """Refuse a spectrum whose maximum is a flat top of ``points`` or more points within ``rtol`` of it
     (detector saturation). Narrow lines never have such a top; for broad spectra pass ``rtol=0``."""
@@ -160,6 +267,9 @@ class WavenumberSettings:
     saturation_points: int = 3
     silicon_shift: float = SILICON_SHIFT
     silicon_window: float = 25.0
+    windows: Literal["auto", "always", "never"] = "auto"  # per-window curves of stitched spectra (module docs)
+    window_order: int = 1
+    seam_step_change: float = 0.02
 
 
 @dataclass
@@ -181,14 +291,39 @@ class WavenumberCalibration:
     silicon_files: list[str] = field(default_factory=list)
     lines: list[dict[str, float]] = field(default_factory=list)
     silicon: list[dict[str, Any]] = field(default_factory=list)
+    windows: list[dict[str, Any]] = field(default_factory=list)
+    loo_rms: dict[str, float] = field(default_factory=dict)
+    seam_step_change: float = 0.02
 
-    def neon_only(self, x: np.ndarray) -> np.ndarray:
-        """``x`` corrected by the Neon polynomial alone (no silicon offset)."""
-        return x + correction(x, self.domain, self.coefficients)
+    def neon_only(self, x: np.ndarray, windows: bool = True) -> np.ndarray:
+        """``x`` corrected by the Neon curve alone (no silicon offset): with ``windows``, each detector
+        window's own curve inside it and the global polynomial elsewhere; else the global polynomial."""
+        x = np.asarray(x, dtype=float)
+        corrected = x + correction(x, self.domain, self.coefficients)
+        for w in self.windows if windows else ():
+            start = -np.inf if w["start"] is None else w["start"]
+            stop = np.inf if w["stop"] is None else w["stop"]
+            inside = (x >= start) & (x < stop)
+            corrected[inside] = x[inside] + correction(x[inside], tuple(w["domain"]), w["coefficients"])
+        return corrected
+
+    def stitched(self, x: np.ndarray) -> bool:
+        """Whether the window curves apply to an axis ``x``: it has seams itself (a single-window acquisition
+        of the same instrument, e.g. through another port, gets the global polynomial)."""
+        return bool(self.windows) and bool(find_seams(x, self.seam_step_change))
 
     def apply(self, x: np.ndarray) -> np.ndarray:
-        """The calibrated shift (cm⁻¹) of the instrument's axis values ``x``."""
-        return self.neon_only(np.asarray(x, dtype=float)) + self.silicon_offset
+        """The calibrated shift (cm⁻¹) of the instrument's axis values ``x`` (a whole spectrum's axis)."""
+        x = np.asarray(x, dtype=float)
+        return self.neon_only(x, self.stitched(x)) + self.silicon_offset
+
+    def calibrate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The calibrated axis of ``x`` and which of its points to keep: at a seam where the later window's
+        first points now fall at or below the earlier window's last (the windows overlap once each is
+        corrected), the later window's overlapping points are dropped, so that the axis ascends."""
+        axis = self.apply(x)
+        keep = axis > np.maximum.accumulate(np.r_[-np.inf, axis[:-1]])
+        return axis, keep
 
     @property
     def rms_residual(self) -> float:
@@ -209,10 +344,58 @@ class WavenumberCalibration:
         return cls.from_dict(json.loads(Path(path).read_text()))
 
 
+def starting_offset(measured: np.ndarray, reference: np.ndarray, settings: WavenumberSettings) -> list[float]:
+    """The constant correction (as polynomial coefficients) that pairs the most of ``measured`` with reference
+    lines within half of ``match_tolerance``, searched over ``± max_offset`` cm⁻¹."""
+    offsets = np.arange(-settings.max_offset, settings.max_offset + 1e-9, settings.match_tolerance / 8)
+    distance = np.abs(measured[None, :, None] - (reference[None, None, :] + offsets[:, None, None])).min(axis=2)
+    counts = (distance < settings.match_tolerance / 2).sum(axis=1)
+    coefficients = [0.0] * (settings.poly_order + 1)
+    coefficients[0] = -float(offsets[int(np.argmax(counts))])  # measured ≈ reference + offset
+    return coefficients
+
+
+def match_lines(
+    found: np.ndarray,
+    reference: np.ndarray,
+    start: WavenumberCalibration,
+    seams: Sequence[float],
+    settings: WavenumberSettings,
+) -> tuple[WavenumberCalibration, np.ndarray, np.ndarray]:
+    """The fitted Neon curve, which found lines it used and each found line's nearest reference line: from
+    the curve ``start``, every found line is paired with the nearest reference line within
+    ``match_tolerance``, the curve (one polynomial, with ``seams`` also the windows' own) is fitted to the
+    pairs and pairs off by more than ``reject_sigma`` robust standard deviations are dropped, until the
+    pairs stop changing (module docs, step 1)."""
+    curve = start
+    used = np.zeros(found.shape[0], dtype=bool)
+    nearest = np.zeros(found.shape[0], dtype=int)
+    for _ in range(10):
+        predicted = curve.neon_only(found[:, 0])
+        gap = np.abs(predicted[:, None] - reference[None, :])
+        nearest = np.argmin(gap, axis=1)
+        paired = gap[np.arange(found.shape[0]), nearest] < settings.match_tolerance
+        residual = reference[nearest] - predicted
+        if used.any():
+            scale = 1.4826 * np.median(np.abs(residual[used])) + 1e-3
+            paired &= np.abs(residual) < settings.reject_sigma * max(scale, 0.05)
+        if paired.sum() <= settings.poly_order + 1:
+            break
+        m, r = found[paired, 0], reference[nearest[paired]]
+        domain, fitted = fit_polynomial(m, r, settings.poly_order)
+        windows = fit_windows(m, r, seams, domain, fitted, settings.window_order) if seams else []
+        curve = WavenumberCalibration("", 0.0, domain, fitted, windows=windows)
+        if np.array_equal(paired, used):
+            break
+        used = paired
+    return curve, used, nearest
+
+
 def fit_neon(
     x: np.ndarray, y: np.ndarray, laser_nm: float, settings: WavenumberSettings, what: str
-) -> tuple[list[float], tuple[float, float], pd.DataFrame]:
-    """The Neon part: polynomial coefficients, domain and the matched-line table (module docs, step 1)."""
+) -> tuple[list[float], tuple[float, float], pd.DataFrame, list[dict[str, Any]], dict[str, float]]:
+    """The Neon part: polynomial coefficients, domain, the matched-line table, the detector windows' own
+    corrections and the leave-one-line-out RMS of both models (module docs, step 1)."""
     check_not_saturated(y, what, settings.saturation_points)
     table = neon_lines()
     reference = shift_of_wavelength(laser_nm, table["wavelength_nm"].to_numpy())
@@ -225,32 +408,25 @@ def fit_neon(
             f"{x[0]:.0f}..{x[-1]:.0f} cm^-1 at {laser_nm:g} nm; need at least {settings.min_lines} of each "
             "(is it a Neon lamp spectrum?)"
         )
-    offsets = np.arange(-settings.max_offset, settings.max_offset + 1e-9, settings.match_tolerance / 8)
-    distance = np.abs(found[:, 0][None, :, None] - (reference[None, None, :] + offsets[:, None, None])).min(axis=2)
-    counts = (distance < settings.match_tolerance / 2).sum(axis=1)
-    offset = float(offsets[int(np.argmax(counts))])
-    lo, hi = float(x[0]), float(x[-1])
-    coefficients = np.zeros(settings.poly_order + 1)
-    coefficients[0] = -offset  # found ≈ reference + offset
-    used = np.zeros(found.shape[0], dtype=bool)
-    for _ in range(10):
-        predicted = found[:, 0] + correction(found[:, 0], (lo, hi), coefficients)
-        gap = np.abs(predicted[:, None] - reference[None, :])
-        nearest = np.argmin(gap, axis=1)
-        paired = gap[np.arange(found.shape[0]), nearest] < settings.match_tolerance
-        residual = reference[nearest] - predicted
-        if used.any():
-            scale = 1.4826 * np.median(np.abs(residual[used])) + 1e-3
-            paired &= np.abs(residual) < settings.reject_sigma * max(scale, 0.05)
-        if paired.sum() <= settings.poly_order + 1:
-            break
-        lo, hi = float(found[paired, 0].min()), float(found[paired, 0].max())
-        coefficients = np.polynomial.polynomial.polyfit(
-            scaled(found[paired, 0], (lo, hi)), reference[nearest[paired]] - found[paired, 0], settings.poly_order
+    extent = (float(x[0]), float(x[-1]))
+    start = WavenumberCalibration("", laser_nm, extent, starting_offset(found[:, 0], reference, settings))
+    models = {"global": match_lines(found, reference, start, [], settings)}
+    seams = find_seams(x, settings.seam_step_change) if settings.windows != "never" else []
+    if seams:
+        # the windows refine the global pairing: a grating repositioned between windows moves by far less
+        # than the lines' spacing, and a window's lines that pair better far off are a lamp artefact
+        models["windows"] = match_lines(found, reference, start, seams, settings)
+    loo = {"global": float("nan"), "windows": float("nan")}
+    for name, (_, used, nearest) in models.items():
+        loo[name] = leave_one_line_out(
+            found[used, 0],
+            reference[nearest[used]],
+            seams if name == "windows" else [],
+            settings.poly_order,
+            settings.window_order,
         )
-        if np.array_equal(paired, used):
-            break
-        used = paired
+    chosen = "windows" if seams and (settings.windows == "always" or loo["windows"] < loo["global"]) else "global"
+    curve, used, nearest = models[chosen]
     strong = np.argsort(found[:, 1])[::-1][: max(settings.min_lines, 10)]
     matched_fraction = used[strong].mean()
     if used.sum() < settings.min_lines or matched_fraction < settings.min_matched_fraction:
@@ -259,7 +435,7 @@ def fit_neon(
             f"{strong.size} strongest found (need {settings.min_lines} and {settings.min_matched_fraction:.0%}); "
             "is the laser wavelength right and is this a Neon lamp spectrum?"
         )
-    fitted = found[:, 0] + correction(found[:, 0], (lo, hi), coefficients)
+    fitted = curve.neon_only(found[:, 0])
     lines = pd.DataFrame(
         {
             "measured": found[:, 0],
@@ -271,7 +447,7 @@ def fit_neon(
             "used": used,
         }
     )
-    return [float(c) for c in coefficients], (lo, hi), lines
+    return curve.coefficients, curve.domain, lines, curve.windows, loo
 
 
 def calibrate_wavenumber(
@@ -285,7 +461,7 @@ def calibrate_wavenumber(
     settings = settings or WavenumberSettings()
     x, y, name = neon
     x, y = np.asarray(x, float), np.asarray(y, float)
-    coefficients, domain, lines = fit_neon(x, y, laser_nm, settings, name)
+    coefficients, domain, lines, windows, loo = fit_neon(x, y, laser_nm, settings, name)
     calibration = WavenumberCalibration(
         instrument,
         float(laser_nm),
@@ -295,6 +471,9 @@ def calibrate_wavenumber(
         name,
         [s[2] for s in silicon],
         lines.to_dict(orient="records"),
+        windows=windows,
+        loo_rms=loo,
+        seam_step_change=settings.seam_step_change,
     )
     return zero_on_silicon(calibration, silicon, settings)
 
@@ -308,7 +487,8 @@ def zero_on_silicon(
     settings = settings or WavenumberSettings()
     found = []
     for sx, sy, sname in silicon:
-        axis = calibration.neon_only(np.asarray(sx, float))
+        sx = np.asarray(sx, float)
+        axis = calibration.neon_only(sx, calibration.stitched(sx))
         near = np.abs(axis - settings.silicon_shift) < settings.silicon_window
         if np.count_nonzero(near) < 6:
             raise StandardError(f"{sname}: the silicon spectrum does not cover {settings.silicon_shift} cm^-1")
@@ -333,7 +513,7 @@ class WavenumberCalibrationStep(StoredCalibrationStep):
     def _transform(
         self, X: np.ndarray, wavenumbers: np.ndarray, failures: dict[int, str]
     ) -> tuple[np.ndarray, np.ndarray]:
-        axis = self.calibration_.apply(wavenumbers)
-        if np.any(np.diff(axis) <= 0):
+        axis, keep = self.calibration_.calibrate(wavenumbers)
+        if not keep.all() and not self.calibration_.stitched(wavenumbers):
             raise ValueError(f"wavenumber_calibration: the calibration in {self.file} does not keep the axis ascending")
-        return X.copy(), axis
+        return X[:, keep], axis[keep]
