@@ -312,3 +312,23 @@ def test_instrument_calibration_experiment_and_calibrated_dataset(tmp_path: Path
             np.testing.assert_allclose(after.wavenumbers, expected)
             np.testing.assert_array_equal(after.intensities, before.intensities)
     assert isinstance(calibrated[0], Spectrum)
+
+
+def test_the_stitched_633_nm_horiba_is_calibrated_window_by_window(tmp_path: Path) -> None:
+    """TOP_Ho633's spectra are stitched from detector windows: its Neon lines choose the window model."""
+    shared_data()
+    task = yaml.safe_load((REPO / "conf" / "experiment" / "instrument_calibration.yaml").read_text())["task"]
+    task["store"] = str(tmp_path / "store")
+    cfg = {"dataset": {"name": "ramanchada2", "path": str(DATA), "instruments": ["TOP_Ho633"]}}
+    ctx = RunContext(cfg=OmegaConf.create({**cfg, "task": task}), output_dir=tmp_path / "run")
+    build(EXPERIMENT, ctx.cfg.task).run(ctx)
+    row = pd.read_csv(tmp_path / "run" / "instrument_calibration" / "report.tsv", sep="\t").iloc[0]
+    assert row["group"] == "TOP_Ho633_010" and row["n_windows"] >= 4
+    assert row["neon_loo_rms_windows_cm1"] < 0.8 * row["neon_loo_rms_global_cm1"], row.to_dict()
+    raw = build(DATASET, {**cfg["dataset"], "materials": ["polystyrene"]}).load_spectra()[0]
+    calibrated = build(
+        DATASET, {**cfg["dataset"], "materials": ["polystyrene"], "calibrated": task["store"]}
+    ).load_spectra()[0]
+    # the corrected windows overlap at their seams: the later window's overlapping points are gone
+    assert 0 < raw.wavenumbers.size - calibrated.wavenumbers.size < 20
+    assert np.all(np.diff(calibrated.wavenumbers) > 0)
