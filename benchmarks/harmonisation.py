@@ -230,16 +230,20 @@ def intensity_part(spectra: list, groups: dict) -> None:
     task = calibration_task()
     print(f"\n== intensity calibration ({load()})")
     by_laser: dict[float, list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]] = {}
+    raw: dict[float, list[tuple[str, np.ndarray]]] = {}
+    ratios = lambda h: np.array([h[0] / h[1], h[4] / h[1]])  # noqa: E731 - two ratios of one vector
     for s in spectra:
         g = groups.get(group_name(s.metadata, task["group_by"]))
-        if s.metadata["material"] != "polystyrene" or g is None or g.intensity is None or g.wavenumber is None:
+        if s.metadata["material"] != "polystyrene" or g is None or g.wavenumber is None:
             continue
         axis, kept = g.wavenumber.calibrate(s.wavenumbers)
         axis, y = axis[kept], s.intensities[kept]
         _, h_before = bands(axis, y)
+        raw.setdefault(float(s.metadata["laser_wl"]), []).append((g.group, ratios(h_before)))
+        if g.intensity is None:
+            continue
         cut, corrected = g.intensity.apply(axis, y)
         _, h_after = bands(cut, corrected)
-        ratios = lambda h: np.array([h[0] / h[1], h[4] / h[1]])  # noqa: E731 - two ratios of one vector
         # the correction's own ratios: equal corrections on two instruments cannot move their PS ratios apart
         shifts = ASTM_E1840[[0, 4, 1]]
         _, k = g.intensity.apply(shifts, np.ones(3))
@@ -254,6 +258,11 @@ def intensity_part(spectra: list, groups: dict) -> None:
                 f"   {r[0]}: 620.9/1001.4 {r[1][0]:.3f} -> {r[2][0]:.3f}; 1602.3/1001.4 {r[1][1]:.3f} -> {r[2][1]:.3f} "
                 f"(correction K ratios {r[3][0]:.3f}, {r[3][1]:.3f})"
             )
+        # every polystyrene spectrum of the laser, SRM or not: objectives of one spectrometer share its response
+        print(
+            "   uncorrected ratios of every optical path: "
+            + "; ".join(f"{n} {r[0]:.3f}, {r[1]:.3f}" for n, r in raw[laser])
+        )
         if len(rows) < 2:
             print("   fewer than 2 instruments: no spread to compare")
             continue
