@@ -213,9 +213,8 @@ def fit_windows(
         if m.size == 0:
             continue
         if m.size >= order + 2 and np.ptp(m) > 0:
-            own = (float(m.min()), float(m.max()))
-            fitted = P.polyfit(scaled(m, own), r - m, order)
-            entry = {"domain": list(own), "coefficients": [float(c) for c in fitted], "lines": int(m.size)}
+            own, fitted = fit_polynomial(m, r, order)
+            entry = {"domain": list(own), "coefficients": fitted, "lines": int(m.size)}
         else:
             shift = float(np.mean(r - m - correction(m, domain, coefficients)))
             shifted = [float(coefficients[0]) + shift, *map(float, coefficients[1:])]
@@ -279,7 +278,11 @@ class WavenumberCalibration:
     ``t`` maps ``domain`` (the range of the matched Neon lines, cm⁻¹) to [−1, 1]; ``coefficients`` are
     the polynomial's, lowest order first; outside the domain the correction is continued linearly.
     ``lines`` is the table of matched lines (measured position, reference wavelength and shift, fitted
-    position, residual); ``silicon`` the silicon positions found.
+    position, residual); ``silicon`` the silicon positions found. ``windows`` (stitched spectra, module
+    docs) are the detector windows' own curves: ``start``/``stop`` on the instrument axis (``None``: open),
+    their ``domain``, ``coefficients`` and number of ``lines``; ``loo_rms`` the leave-one-line-out RMS
+    (cm⁻¹) of the ``global`` and ``windows`` models that chose between them; ``seam_step_change`` how a
+    spectrum's own seams are found when the calibration is applied.
     """
 
     instrument: str
