@@ -35,7 +35,8 @@ setup: $(STAMP)
 $(RAY_STAMP): pyproject.toml constraints.txt constraints-ray.txt
 	test -x $(RAY_VENV)/bin/python || $(PYTHON) -m venv $(RAY_VENV)
 	$(RAY_VENV)/bin/python -m pip install -q --upgrade pip
-	$(RAY_VENV)/bin/python -m pip install -q -c constraints-ray.txt -e ".[test,ray]"
+	# only what the Ray launcher test runs there: the app and the launcher (the test tools stay in .venv)
+	$(RAY_VENV)/bin/python -m pip install -q -c constraints-ray.txt -e ".[ray]"
 	touch $(RAY_STAMP)
 
 setup-ray: $(RAY_STAMP)
