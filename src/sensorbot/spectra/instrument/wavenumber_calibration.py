@@ -160,6 +160,7 @@ def find_seams(x: np.ndarray, step_change: float) -> list[float]:
     fives = np.lib.stride_tricks.sliding_window_view(np.pad(dx, 5, mode="edge"), 5)
     level = np.abs(np.median(fives[6 : 6 + dx.size], axis=1) - np.median(fives[: dx.size], axis=1))
     jumps = np.flatnonzero((np.abs(dx - local) > limit) | (level > limit))
+    jumps = jumps[(jumps >= 5) & (jumps < dx.size - 5)]  # the padded medians at the axis' ends are no evidence
     if jumps.size == 0:
         return []
     runs = np.split(jumps, np.flatnonzero(np.diff(jumps) > 5) + 1)
