@@ -179,8 +179,7 @@ def wavenumber_part(spectra: list, groups: dict, seconds: float) -> None:
         si = silicon[0]
         keep = (si.wavenumbers > 420) & (si.wavenumbers < 620)
         before, _ = bands(s.wavenumbers, s.intensities)
-        axis, kept = g.wavenumber.calibrate(s.wavenumbers)
-        after, _ = bands(axis[kept], s.intensities[kept])
+        after, _ = bands(*g.wavenumber.calibrate_spectrum(s.wavenumbers, s.intensities))
         rows.append((g.group, s.metadata["name"], before, after))
         cases.append(
             {
@@ -236,8 +235,7 @@ def intensity_part(spectra: list, groups: dict) -> None:
         g = groups.get(group_name(s.metadata, task["group_by"]))
         if s.metadata["material"] != "polystyrene" or g is None or g.wavenumber is None:
             continue
-        axis, kept = g.wavenumber.calibrate(s.wavenumbers)
-        axis, y = axis[kept], s.intensities[kept]
+        axis, y = g.wavenumber.calibrate_spectrum(s.wavenumbers, s.intensities)
         _, h_before = bands(axis, y)
         raw.setdefault(float(s.metadata["laser_wl"]), []).append((g.group, ratios(h_before)))
         if g.intensity is None:

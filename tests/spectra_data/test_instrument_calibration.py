@@ -41,16 +41,22 @@ def true_shift(pixel: np.ndarray) -> np.ndarray:
     return reported_axis(pixel) + 4.0 - 7.0 * t + 6.0 * t**2 - 2.0 * t**3
 
 
+def neon_lamp(shift: np.ndarray) -> np.ndarray:
+    """Noiseless counts of a Neon lamp at 785 nm at the true shifts ``shift`` (its lines in 150–3100 cm⁻¹)."""
+    lines = wc.neon_lines()
+    centres = wc.shift_of_wavelength(785.0, lines["wavelength_nm"].to_numpy())
+    keep = (centres > 150) & (centres < 3100)
+    y = np.full(shift.size, 50.0)
+    for c, h in zip(centres[keep], lines["relative_intensity"].to_numpy()[keep], strict=True):
+        y += 40.0 * h * np.exp(-0.5 * ((shift - c) / 2.5) ** 2)
+    return y
+
+
 def synthetic(band: float | None = None, height: float = 1000.0) -> dict[str, np.ndarray]:
     """A Neon lamp at 785 nm (or one Lorentzian band) on 2000 pixels, with the reported (wrong) axis."""
     pixel = np.arange(2000.0)
     shift = true_shift(pixel)
-    lines = wc.neon_lines()
-    centres = wc.shift_of_wavelength(785.0, lines["wavelength_nm"].to_numpy())
-    keep = (centres > 150) & (centres < 3100)
-    y = np.full(pixel.size, 50.0)
-    for c, h in zip(centres[keep], lines["relative_intensity"].to_numpy()[keep], strict=True):
-        y += 40.0 * h * np.exp(-0.5 * ((shift - c) / 2.5) ** 2)
+    y = neon_lamp(shift)
     if band is not None:
         y = 50.0 + height / (1 + ((shift - band) / 3.0) ** 2)
     noise = np.random.default_rng(1).normal(0, 2.0, pixel.size)
@@ -176,13 +182,8 @@ def stitched_lamp() -> dict[str, np.ndarray]:
         reported.append(x)
         shift.append(x + offset + slope * (x - (start + stop) / 2))
     reported, shift = np.round(np.concatenate(reported), 2), np.concatenate(shift)
-    lines = wc.neon_lines()
-    centres = wc.shift_of_wavelength(785.0, lines["wavelength_nm"].to_numpy())
-    keep = (centres > 150) & (centres < 3100)
-    y = np.full(reported.size, 50.0)
-    for c, h in zip(centres[keep], lines["relative_intensity"].to_numpy()[keep], strict=True):
-        y += 40.0 * h * np.exp(-0.5 * ((shift - c) / 2.5) ** 2)
-    return {"reported": reported, "shift": shift, "y": y + np.random.default_rng(3).normal(0, 2.0, reported.size)}
+    y = neon_lamp(shift) + np.random.default_rng(3).normal(0, 2.0, reported.size)
+    return {"reported": reported, "shift": shift, "y": y}
 
 
 def test_a_stitched_lamp_is_calibrated_window_by_window() -> None:

@@ -170,8 +170,7 @@ def calibrate_groups(
         for s in (m for m in members if matches(m.metadata, srm)):
             axis, y = s.wavenumbers, s.intensities
             if calib.wavenumber:
-                axis, keep = calib.wavenumber.calibrate(axis)
-                axis, y = axis[keep], y[keep]
+                axis, y = calib.wavenumber.calibrate_spectrum(axis, y)
             if calib.wavenumber is None:
                 calib.notes.append(f"{spectrum_name(s)}: intensity calibrated on the uncalibrated axis")
             try:
@@ -235,8 +234,7 @@ def apply_calibrations(
         wave_file, int_file = folder / f"{name}.wavenumber.json", folder / f"{name}.intensity.json"
         meta["wavenumber_calibrated"] = wave_file.is_file()
         if wave_file.is_file():
-            axis, keep = WavenumberCalibration.load(wave_file).calibrate(axis)
-            axis, y = axis[keep], y[keep]
+            axis, y = WavenumberCalibration.load(wave_file).calibrate_spectrum(axis, y)
         meta["intensity_calibrated"] = bool(intensity and int_file.is_file())
         if meta["intensity_calibrated"]:
             axis, y = IntensityCalibration.load(int_file).apply(axis, y)

@@ -329,6 +329,11 @@ class WavenumberCalibration:
         keep = axis > np.maximum.accumulate(np.r_[-np.inf, axis[:-1]])
         return axis, keep
 
+    def calibrate_spectrum(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One spectrum's calibrated axis and intensities, the points :meth:`calibrate` drops left out."""
+        axis, keep = self.calibrate(x)
+        return axis[keep], np.asarray(y)[keep]
+
     @property
     def rms_residual(self) -> float:
         used = [row["residual"] for row in self.lines if row.get("used", True)]
