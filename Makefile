@@ -44,7 +44,9 @@ setup-ray: $(RAY_STAMP)
 run: setup
 	$(BIN)/sensorbot
 
-test: setup setup-ray system-deps
+# The two environments and the Debian packages install side by side: each pip install is mostly one core.
+test:
+	$(MAKE) --no-print-directory -j3 setup setup-ray system-deps
 	$(BIN)/ruff check src tests benchmarks
 	# one pytest worker per core (pytest-xdist), a test file per worker (its module fixtures are built once)
 	$(BIN)/pytest -q -p no:cacheprovider -n auto --dist loadfile --durations=15

@@ -16,7 +16,6 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -125,6 +124,29 @@ def isolated_overrides(config: Path, folder: Path) -> list[str]:
     return overrides
 
 
+def run_app(argv: list[str], env: dict[str, str]) -> int:
+    """Run ``sensorbot <argv>`` in this process with ``env`` added to the environment; its exit status.
+
+    In this process, not a new one: this one has imported MLflow already, which is most of a short run's
+    start-up time.
+    """
+    from sensorbot import app
+
+    saved = {key: os.environ.get(key) for key in env}
+    os.environ.update(env)
+    try:
+        app.main(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 1
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    return 0
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="sensorbot-rerun", description=__doc__)
     parser.add_argument("run", help="an MLflow run id, or a run directory holding mlflow_run.json")
@@ -162,14 +184,13 @@ def main(argv: list[str] | None = None) -> None:
         # the original's MLflow experiment: a re-run composed from rerun.yaml has no experiment choice to name it
         experiment = _quoted(client.get_experiment(original.info.experiment_id).name)
         command = [
-            sys.executable, "-m", "sensorbot.app", "--config-dir", tmp, "--config-name", "rerun",
+            "--config-dir", tmp, "--config-name", "rerun",
             f"tracking.uri={uri}", f"tracking.experiment={experiment}",
             f"hydra.run.dir={out}", *isolated_overrides(config, Path(tmp)),
         ]  # fmt: skip
-        env = {**os.environ, RERUN_OF_ENV: run_id, RERUN_CHOICES_ENV: json.dumps(_choices(original))}
-        proc = subprocess.run(command, env=env)
-        if proc.returncode != 0:
-            _fail(f"the re-run of {run_id} failed (exit {proc.returncode})", 1)
+        status = run_app(command, {RERUN_OF_ENV: run_id, RERUN_CHOICES_ENV: json.dumps(_choices(original))})
+        if status != 0:
+            _fail(f"the re-run of {run_id} failed (exit {status})", 1)
     reruns = client.search_runs(
         [original.info.experiment_id],
         filter_string=f"tags.`sensorbot.rerun_of` = '{run_id}'",
