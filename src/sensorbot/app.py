@@ -96,8 +96,10 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
         tracker = sweep.prepared_child()
     else:
         overrides = [str(o) for o in hydra_cfg.overrides.task]
+        settings = sweep.tracking_settings(cfg, hydra_cfg.runtime.cwd)
+        sweep.close_stale(settings.uri)
         tracker = Tracker.start(
-            sweep.tracking_settings(cfg, hydra_cfg.runtime.cwd),
+            settings,
             run_name=" ".join([str(cfg.task.name), sweep.run_name(overrides)]).strip(),
             tags={sweep.OVERRIDES_TAG: " ".join(overrides)},
         )

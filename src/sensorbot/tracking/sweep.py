@@ -101,15 +101,21 @@ def run_name(overrides: list[str]) -> str:
     return " ".join(o for o in overrides if not o.lstrip("+~").startswith(("tracking.", "hydra.")))
 
 
+def close_stale(uri: str) -> None:
+    """Close the runs left RUNNING in the store at ``uri`` by processes that are gone; a warning if it cannot."""
+    try:
+        close_stale_runs(uri)
+    except Exception as exc:  # noqa: BLE001 - the run itself reports an unusable store
+        log.warning("sensorbot: could not check the store for runs left RUNNING: %s", exc)
+
+
 class MlflowSweepCallback(Callback):
     """Creates the sweep's parent run, a child run per job, and closes both with the right status."""
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        # The store's stale runs are closed by the run itself once its config has passed the checks
+        # (run_experiment): a config that fails them exits before MLflow is imported.
         install_signal_handlers()
-        try:
-            close_stale_runs(tracking_settings(config, config.hydra.runtime.cwd).uri)
-        except Exception as exc:  # noqa: BLE001 - the run itself reports an unusable store
-            log.warning("sensorbot: could not check the store for runs left RUNNING: %s", exc)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         global _open_parent
@@ -117,7 +123,7 @@ class MlflowSweepCallback(Callback):
         state: dict[str, Any] = {"sweep_id": uuid.uuid4().hex[:12]}
         try:
             settings = tracking_settings(config, config.hydra.runtime.cwd)
-            close_stale_runs(settings.uri)
+            close_stale(settings.uri)
             planned = planned_jobs(config)
             parent = Tracker.start(
                 settings,
