@@ -42,7 +42,8 @@ EXPERIMENTS: dict[str, list[str]] = {
     "raman_evaluate": [],
     "raman_evaluate_rampp": [],
     "raman_evaluate_ramanchada2": [],
-    "raman_evaluate_mouse_colon": [],
+    # three grouped folds instead of one per mouse: the same data, relabelling and grouping, a third of the fits
+    "raman_evaluate_mouse_colon": ["evaluator.name=group_kfold", "+evaluator.n_splits=3"],
     "raman_nested_mouse_colon": [
         "evaluator.outer.name=group_kfold",
         "+evaluator.outer.n_splits=3",
@@ -55,7 +56,8 @@ EXPERIMENTS: dict[str, list[str]] = {
     "tune_raman_svm": ["hydra.sweeper.n_trials=1"],
     "raman_peaks": ["task.select={label: [PS, PE]}"],
     "raman_discriminate": [],
-    "raman_plots": [],
+    # the peak fits are raman_peaks' (above); here the other figures
+    "raman_plots": ["plot.fitted_peaks=null", "plot.peak_lookup=null"],
     "calibration_ideal": ["robot=stanford_arm", "registration=umeyama", "task.n_evaluation_configurations=100"],
     "calibration_noisy": ["robot=puma560", "registration=umeyama", "task.n_evaluation_configurations=100"],
     "calibration_real": [],
