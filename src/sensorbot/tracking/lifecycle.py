@@ -5,8 +5,8 @@ it (:func:`process_tags`). SIGTERM and SIGINT in a sensorbot process record the 
 the process (``SystemExit``); every run it then ends that is not FINISHED ends ``KILLED`` with the
 tag ``sensorbot.killed`` saying why (see :meth:`sensorbot.tracking.run.Tracker.end`). A process that
 cannot unwind (``kill -9``, a crash, power loss) leaves its runs RUNNING: each start of sensorbot
-calls :func:`close_stale_runs`, which ends every RUNNING run of this host whose process is gone as
-``KILLED`` with a tag saying so.
+whose config passes its checks calls :func:`close_stale_runs` before it creates a run, which ends every
+RUNNING run of this host whose process is gone as ``KILLED`` with a tag saying so.
 """
 
 from __future__ import annotations
