@@ -20,6 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 from sensorbot.tracking.store import find_run_record, read_run_record
 from sensorbot.tracking.tags import CHOICES_TAG, RERUN_CHOICES_ENV, RERUN_OF_ENV
@@ -132,18 +133,11 @@ def run_app(argv: list[str], env: dict[str, str]) -> int:
     """
     from sensorbot import app
 
-    saved = {key: os.environ.get(key) for key in env}
-    os.environ.update(env)
     try:
-        app.main(argv)
+        with mock.patch.dict(os.environ, env):
+            app.main(argv)
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else 1
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
     return 0
 
 
