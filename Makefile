@@ -22,11 +22,19 @@ system-deps:
 	  else echo "note: not root, not installing$$missing; the tests that need them will skip"; fi; \
 	fi
 
+# uv installs the environments: 70 s for .venv where pip took 188 s. It reads no pip configuration, so pip's
+# find-links (where this machine's CPU wheel of torch lies) is passed on. Bytecode is compiled at install:
+# where PYTHONDONTWRITEBYTECODE is set, a process would otherwise compile every module it imports (25 s
+# against 12 s to import the app's libraries).
+FIND_LINKS := $(shell $(PYTHON) -m pip config get global.find-links 2>/dev/null)
+uv_install = $(1)/bin/uv pip install -q --python $(1)/bin/python --compile-bytecode \
+  $(addprefix --find-links ,$(FIND_LINKS)) --upgrade-package pip
+
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q uv
 	# constraints.txt pins torch==2.13.0, the CPU wheel; anything else downloads a multi-GB CUDA build
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test]"
+	$(call uv_install,$(VENV)) -c constraints.txt pip -e ".[test]"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -34,9 +42,9 @@ setup: $(STAMP)
 # The Ray launcher lives in its own environment: it pins cloudpickle<3, which joblib>=1.6 refuses.
 $(RAY_STAMP): pyproject.toml constraints.txt constraints-ray.txt
 	test -x $(RAY_VENV)/bin/python || $(PYTHON) -m venv $(RAY_VENV)
-	$(RAY_VENV)/bin/python -m pip install -q --upgrade pip
+	$(RAY_VENV)/bin/python -m pip install -q uv
 	# only what the Ray launcher test runs there: the app and the launcher (the test tools stay in .venv)
-	$(RAY_VENV)/bin/python -m pip install -q -c constraints-ray.txt -e ".[ray]"
+	$(call uv_install,$(RAY_VENV)) -c constraints-ray.txt pip -e ".[ray]"
 	touch $(RAY_STAMP)
 
 setup-ray: $(RAY_STAMP)
@@ -44,12 +52,13 @@ setup-ray: $(RAY_STAMP)
 run: setup
 	$(BIN)/sensorbot
 
-# The two environments and the Debian packages install side by side: each pip install is mostly one core.
+# The two environments and the Debian packages install side by side.
 test:
 	$(MAKE) --no-print-directory -j3 setup setup-ray system-deps
 	$(BIN)/ruff check src tests benchmarks
-	# one pytest worker per core (pytest-xdist), a test file per worker (its module fixtures are built once)
-	$(BIN)/pytest -q -p no:cacheprovider -n auto --dist loadfile --durations=15
+	# one pytest worker per core (pytest-xdist), a test file per worker (its module fixtures are built once),
+	# the longest files first (tests/conftest.py LONG_FILES)
+	$(BIN)/pytest -q -p no:cacheprovider -n auto --dist loadfile --no-loadscope-reorder --durations=15
 
 lint: setup
 	$(BIN)/ruff check src tests benchmarks

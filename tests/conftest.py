@@ -130,3 +130,31 @@ def sensorbot_app(tmp_path: Path):
 def shared_data() -> Path:
     """The shared data folder (skips outside CI when absent, fails in CI: see :func:`require_shared`)."""
     return require_shared()
+
+
+#: Test files that take minutes, longest first (durations of a full run on 2 cores: 550, 320, 290, 180, 150 s,
+#: then about 100 s each). They are scheduled first: the Makefile runs one file per pytest-xdist worker
+#: (``--dist loadfile``) in this order (``--no-loadscope-reorder``), so the short files fill in at the end and
+#: the workers finish together. xdist's own order (most tests first) left the longest file, two tests, to the end.
+LONG_FILES = (
+    "sweeps/test_rerun_every_experiment.py",
+    "sweeps/test_run_lifecycle.py",
+    "foundation/test_app.py",
+    "guidance/test_guidance_experiments.py",
+    "calibration/test_calibrate_then_guide.py",
+    "sweeps/test_rerun.py",
+    "sweeps/test_optuna_and_parallel.py",
+    "sweeps/test_dashboard.py",
+    "spectra_data/test_instrument_calibration.py",
+    "sweeps/test_tracking_server.py",
+    "sweeps/test_launchers.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Move the tests of :data:`LONG_FILES` to the front, in that order; the rest keep their order."""
+    missing = [name for name in LONG_FILES if not (REPO / "tests" / name).is_file()]
+    if missing:
+        raise pytest.UsageError(f"tests/conftest.py LONG_FILES names test files that do not exist: {missing}")
+    rank = {f"tests/{name}": i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(LONG_FILES)))
