@@ -39,3 +39,4 @@ task:
     median_points: 5
     laser_tolerance_nm: 3.0
     saturation_points: 3
+    max_spacing_ratio: 1.3        # SRM vs its group's Neon point spacing: further apart is another grating

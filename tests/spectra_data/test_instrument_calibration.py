@@ -244,6 +244,35 @@ def test_bad_standards_name_the_file() -> None:
         ic.calibrate_intensity(axis, np.ones_like(axis), 532.0, "srm.txt", srm="SRM2241")
 
 
+def test_an_srm_recorded_with_another_point_spacing_than_its_lamp_is_refused() -> None:
+    axis = np.linspace(150, 3400, 1200)
+    srm = 5000.0 * np.nan_to_num(ic.certified_response("SRM2241", axis)) + 20.0
+    refused = r"nist\.txt: recorded at 2\.71 cm\^-1 per point, .* at 0\.22: another grating"
+    with pytest.raises(wc.StandardError, match=refused):
+        ic.calibrate_intensity(axis, srm, 785.0, "nist.txt", spacing=2.71, lamp_spacing=0.22)
+    assert ic.calibrate_intensity(axis, srm, 785.0, "nist.txt", spacing=2.71, lamp_spacing=2.6).srm == "SRM2241"
+
+
+def test_the_horiba_785_nm_srm_of_another_grating_is_not_applied() -> None:
+    """FMNT-M_Ho785, optical path 03: its NIST spectrum has 1024 points at 3.04 cm⁻¹, its Neon lamp (and
+    polystyrene) 10257 stitched points at 0.22 cm⁻¹. The group keeps its wavenumber calibration, no SRM one."""
+    shared_data()
+    task = yaml.safe_load((REPO / "conf" / "experiment" / "instrument_calibration.yaml").read_text())["task"]
+    spectra = build(DATASET, {"name": "ramanchada2", "path": str(DATA), "instruments": ["FMNT-M_Ho785"]}).load_spectra()
+    standards = [s for s in spectra if s.metadata["OP"] == "03" and s.metadata["material"] in ("neon", "NIST_SRM")]
+    assert {s.metadata["material"] for s in standards} == {"neon", "NIST_SRM"}
+    calibration = calibrate_groups(
+        standards,
+        wavenumber=wc.WavenumberSettings(**task["wavenumber"]),
+        intensity=ic.IntensitySettings(**task["intensity"]),
+    )["FMNT-M_Ho785_03"]
+    assert calibration.wavenumber is not None and calibration.intensity is None
+    assert any(
+        "NIST785_Lens_80000x5_2.txt: recorded at 3.04 cm^-1 per point" in note and "at 0.22" in note
+        for note in calibration.notes
+    ), calibration.notes
+
+
 def test_srm_curves_reproduce_reference_values() -> None:
     """The certified curves at tabulated shifts, as ramanchada2 1.5.0 evaluates its copy of the certificates
     (an independent implementation; the certificates' own tables were not available offline)."""

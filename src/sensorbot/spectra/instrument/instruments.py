@@ -12,10 +12,11 @@ measured, each on its own Neon-corrected axis. The zero error left after the Neo
 wavelength's, one number for every optical path the laser feeds, while a single path's silicon band
 also moves with that path's focus and sample (on the ramanchada2 B&W Tek 785 nm the three objectives'
 silicon bands spread over 0.8 cm⁻¹ on one Neon axis, their polystyrene bands over 0.1 cm⁻¹).
-The intensity calibration needs the
-group's own SRM spectrum (the response depends on the optical path). Calibrations are stored as JSON,
-``<group>.wavenumber.json`` and ``<group>.intensity.json`` (group = the ``group_by`` values joined by
-``_``), which :func:`apply_calibrations` (the datasets' ``calibrated`` option) reads back.
+The intensity calibration needs the group's own SRM spectrum (the response depends on the optical
+path), recorded with the point spacing of the Neon spectrum that calibrated the group (another spacing is
+another grating or detector setting). Calibrations are stored as JSON, ``<group>.wavenumber.json`` and
+``<group>.intensity.json`` (group = the ``group_by`` values joined by ``_``), which
+:func:`apply_calibrations` (the datasets' ``calibrated`` option) reads back.
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ def group_name(metadata: Mapping[str, Any], group_by: Sequence[str]) -> str:
 
 def spectrum_name(spectrum: Spectrum) -> str:
     return str(spectrum.metadata.get("source") or spectrum.metadata.get("name") or "spectrum")
+
+
+def point_spacing(spectrum: Spectrum) -> float:
+    """Median spacing of the spectrum's axis as recorded (cm⁻¹ per point)."""
+    return float(np.median(np.abs(np.diff(spectrum.wavenumbers))))
 
 
 @dataclass
@@ -124,6 +130,7 @@ def calibrate_groups(
     result: dict[str, GroupCalibration] = {}
     zeroed_on_own: set[str] = set()  # the groups whose silicon offset comes from their own silicon spectra
     silicons_of: dict[str, list[tuple[np.ndarray, np.ndarray, str]]] = {}
+    spacing: dict[str, float] = {}  # point spacing of the Neon spectrum that calibrated each group
     for name, members in sorted(groups.items()):
         first = members[0].metadata
         calib = GroupCalibration(name, str(first.get("instrument", "")), float(first.get("laser_wl", "nan")))
@@ -141,6 +148,8 @@ def calibrate_groups(
                 calib.notes.append(str(exc))
         if fits:
             calib.wavenumber = max(fits, key=lambda c: (sum(bool(r["used"]) for r in c.lines), -c.rms_residual))
+            lamp = next(m for m in members if spectrum_name(m) == calib.wavenumber.neon_file)
+            spacing[name] = point_spacing(lamp)
             calib.wavenumber_from = name
             if silicons:
                 zeroed_on_own.add(name)
@@ -162,6 +171,7 @@ def calibrate_groups(
                         calib.notes.append(str(exc))
                         calib.wavenumber = donor
                     calib.wavenumber_from = donors[0].group
+                    spacing[calib.group] = spacing[donors[0].group]
     if zero_by is not None:
         laser = {name: group_name(members[0].metadata, zero_by) for name, members in groups.items()}
         pool_zeros(result, laser, zeroed_on_own, (wavenumber or WavenumberSettings()).silicon_shift)
@@ -175,7 +185,14 @@ def calibrate_groups(
                 calib.notes.append(f"{spectrum_name(s)}: intensity calibrated on the uncalibrated axis")
             try:
                 calib.intensity = calibrate_intensity(
-                    axis, y, calib.laser_nm, spectrum_name(s), settings=intensity, instrument=name
+                    axis,
+                    y,
+                    calib.laser_nm,
+                    spectrum_name(s),
+                    settings=intensity,
+                    instrument=name,
+                    spacing=point_spacing(s),
+                    lamp_spacing=spacing.get(name),
                 )
                 break
             except StandardError as exc:

@@ -15,8 +15,12 @@ wavenumber-calibrated axis, ``dark`` counts subtracted (B&W Tek exports are dark
 detector edges and filter cut-offs are left out). A spectrum is corrected as ``y · K`` on the part
 of its axis inside the certified and measured range (the rest is cropped). Bad standards are errors
 naming the file: a laser wavelength more than ``laser_tolerance_nm`` from the certificate's, a
-saturated spectrum (``saturation_points`` identical maximum values), or a measured response that is not
-positive over most of the range.
+saturated spectrum (``saturation_points`` identical maximum values), a measured response that is not
+positive over most of the range, or a standard recorded with another point spacing than the acquisitions
+it is to correct (``lamp_spacing``, the Neon spectrum of its group): more than ``max_spacing_ratio`` apart,
+it was taken with another grating or detector setting, whose response differs (on the ramanchada2 Horiba
+785 nm, optical path 03's NIST spectrum has 1024 points at 3.04 cm⁻¹, its Neon and polystyrene 10257
+points at 0.22 cm⁻¹).
 """
 
 from __future__ import annotations
@@ -80,6 +84,7 @@ class IntensitySettings:
     median_points: int = 5
     laser_tolerance_nm: float = 3.0
     saturation_points: int = 3
+    max_spacing_ratio: float = 1.3
 
 
 @dataclass
@@ -121,9 +126,23 @@ def calibrate_intensity(
     srm: str | None = None,
     settings: IntensitySettings | None = None,
     instrument: str = "",
+    spacing: float | None = None,
+    lamp_spacing: float | None = None,
 ) -> IntensityCalibration:
-    """The correction curve from an SRM spectrum ``y`` on its wavenumber-calibrated ``axis`` (cm⁻¹)."""
+    """The correction curve from an SRM spectrum ``y`` on its wavenumber-calibrated ``axis`` (cm⁻¹).
+    ``spacing`` and ``lamp_spacing`` are the median point spacings (cm⁻¹) of the standard's and of its
+    group's Neon spectrum as recorded; when both are given they must agree (module docs)."""
     settings = settings or IntensitySettings()
+    if (
+        spacing
+        and lamp_spacing
+        and max(spacing, lamp_spacing) > settings.max_spacing_ratio * min(spacing, lamp_spacing)
+    ):
+        raise StandardError(
+            f"{what}: recorded at {spacing:.3g} cm^-1 per point, the Neon spectrum that calibrates its group at "
+            f"{lamp_spacing:.3g}: another grating or detector setting, whose response this standard does not "
+            f"measure (max_spacing_ratio {settings.max_spacing_ratio:g})"
+        )
     srm = srm or standard_for_laser(laser_nm)
     certified_laser = certificates()[srm]["laser_nm"]
     if abs(certified_laser - laser_nm) > settings.laser_tolerance_nm:
