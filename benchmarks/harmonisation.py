@@ -50,7 +50,7 @@ from sensorbot.declared_defaults import declared_defaults, load_option
 from sensorbot.experiments.base import RunContext
 from sensorbot.registry import DATASET, EVALUATOR, EXPERIMENT, build
 from sensorbot.spectra.instrument.instruments import calibrate_groups, group_name
-from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings
+from sensorbot.spectra.instrument.intensity_calibration import IntensitySettings, smooth_standard
 from sensorbot.spectra.instrument.wavenumber_calibration import WavenumberSettings
 from sensorbot.spectra.peak_characterization import gaussian_lorentzian
 
@@ -231,8 +231,14 @@ def intensity_part(spectra: list, groups: dict) -> None:
     by_laser: dict[float, list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]] = {}
     raw: dict[float, list[tuple[str, np.ndarray]]] = {}
     ratios = lambda h: np.array([h[0] / h[1], h[4] / h[1]])  # noqa: E731 - two ratios of one vector
+    shifts = ASTM_E1840[[0, 4, 1]]
+    leds: dict[str, tuple[str, np.ndarray]] = {}  # group -> (LED model, its smoothed counts at shifts)
     for s in spectra:
         g = groups.get(group_name(s.metadata, task["group_by"]))
+        if s.metadata["material"] == "LED" and g is not None and g.wavenumber is not None:
+            axis, y = g.wavenumber.calibrate_spectrum(s.wavenumbers, s.intensities)
+            counts = np.interp(shifts, axis, smooth_standard(axis, y, IntensitySettings(**task["intensity"])))
+            leds[g.group] = (str(s.metadata.get("sample", "")), counts[:2] / counts[2])
         if s.metadata["material"] != "polystyrene" or g is None or g.wavenumber is None:
             continue
         axis, y = g.wavenumber.calibrate_spectrum(s.wavenumbers, s.intensities)
@@ -243,7 +249,6 @@ def intensity_part(spectra: list, groups: dict) -> None:
         cut, corrected = g.intensity.apply(axis, y)
         _, h_after = bands(cut, corrected)
         # the correction's own ratios: equal corrections on two instruments cannot move their PS ratios apart
-        shifts = ASTM_E1840[[0, 4, 1]]
         _, k = g.intensity.apply(shifts, np.ones(3))
         row = (g.group, ratios(h_before), ratios(h_after), k[:2] / k[2])
         by_laser.setdefault(float(s.metadata["laser_wl"]), []).append(row)
@@ -269,6 +274,27 @@ def intensity_part(spectra: list, groups: dict) -> None:
         for j, name in enumerate(("620.9/1001.4", "1602.3/1001.4")):
             verdict = "PASS" if cv_a[j] <= cv_b[j] / 2 else "fail"
             print(f"   CV {name}: before {cv_b[j]:.3f}, after {cv_a[j]:.3f} (goal <= {cv_b[j] / 2:.3f}) {verdict}")
+        led_cross_check(rows, leds)
+
+
+def led_cross_check(rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], leds: dict) -> None:
+    """A second standard's word on the instruments' relative responses: one LED model measured on two
+    instruments, the ratio of its counts between them is the ratio of their responses (the LED's own
+    spectrum cancels), beside the SRM's (1/K) and the ratio of their polystyrene band-height ratios."""
+    first, *others = rows
+    for other in others:
+        pair = [leds.get(first[0]), leds.get(other[0])]
+        if None in pair or pair[0][0] != pair[1][0]:
+            print(f"   no LED of one model on {first[0]} and {other[0]}: no second standard to compare")
+            continue
+        led = pair[0][1] / pair[1][1]
+        srm = other[3] / first[3]
+        ps = first[1] / other[1]
+        print(
+            f"   response of {first[0]} / {other[0]} at 620.9, 1602.3 (relative to 1001.4): LED {pair[0][0]} "
+            f"{led[0]:.3f}, {led[1]:.3f}; SRM {srm[0]:.3f}, {srm[1]:.3f}; their uncorrected polystyrene ratios "
+            f"{ps[0]:.3f}, {ps[1]:.3f}"
+        )
 
 
 def chosen_option(experiment: dict[str, Any], group: str) -> dict[str, Any]:

@@ -118,6 +118,15 @@ class IntensityCalibration:
         return cls(**json.loads(Path(path).read_text()))
 
 
+def smooth_standard(axis: np.ndarray, y: np.ndarray, settings: IntensitySettings) -> np.ndarray:
+    """A broad standard's measured counts on ``axis`` (cm⁻¹, ascending): ``dark`` subtracted, a median filter
+    of ``median_points`` against spikes, then a quadratic Savitzky–Golay filter over ``smooth_cm``."""
+    step = float(np.median(np.diff(axis)))
+    window = max(5, int(settings.smooth_cm / step) | 1)
+    measured = medfilt(np.asarray(y, float) - settings.dark, settings.median_points)
+    return savgol_filter(measured, min(window, measured.size - (1 - measured.size % 2)), 2)
+
+
 def calibrate_intensity(
     axis: np.ndarray,
     y: np.ndarray,
@@ -156,10 +165,7 @@ def calibrate_intensity(
     inside = np.isfinite(response)
     if np.count_nonzero(inside) < 10:
         raise StandardError(f"{what}: the spectrum does not overlap the certified range of {srm}")
-    step = float(np.median(np.diff(axis)))
-    window = max(5, int(settings.smooth_cm / step) | 1)
-    measured = medfilt(y - settings.dark, settings.median_points)
-    measured = savgol_filter(measured, min(window, measured.size - (1 - measured.size % 2)), 2)
+    measured = smooth_standard(axis, y, settings)
     # Detector edges and filter cut-offs respond with ~nothing: use the longest run above 1 % of the peak.
     usable = inside & (measured > 0.01 * np.max(measured[inside]))
     edges = np.flatnonzero(np.diff(np.r_[0, usable.astype(int), 0]))
