@@ -14,7 +14,10 @@ Parts (``--parts``, default all):
   (``BAND_GROUPS``). Timings: fitting all calibrations, ours and the peer's.
 - ``intensity``: band-height ratios 620.9/1001.4 and 1602.3/1001.4 of the polystyrene spectra of the
   instruments of one laser wavelength that have an SRM spectrum, their coefficient of variation across
-  instruments before and after the SRM correction; goal: after ≤ half of before.
+  instruments before and after the SRM correction; goal: after ≤ half of before. Where two of those
+  instruments also measured one LED model (the CHARISMA LED standards), the LED's counts on the one over
+  those on the other give the ratio of their responses a second time, beside the SRM's and the ratio of
+  their polystyrene band ratios: what a response correction can and cannot move.
 - ``nested``: mouse colon, normal vs abnormal, nested leave-one-mouse-out over the search space of
   conf/evaluator/nested_mouse_colon.yaml (derivative order, baseline, normalisation, classifier), with
   the best non-nested figure of the same search; goal: outer balanced accuracy ≥ 0.85.
