@@ -22,12 +22,15 @@ system-deps:
 	  else echo "note: not root, not installing$$missing; the tests that need them will skip"; fi; \
 	fi
 
-# uv installs the environments: 70 s for .venv where pip took 188 s. It reads no pip configuration, so pip's
-# find-links (where this machine's CPU wheel of torch lies) is passed on. Bytecode is compiled at install:
-# where PYTHONDONTWRITEBYTECODE is set, a process would otherwise compile every module it imports (25 s
-# against 12 s to import the app's libraries).
+# uv installs the environments (.venv in 70 s where pip took 188 s). It reads no pip configuration, so pip's
+# find-links (where this machine's CPU wheel of torch lies) is passed on. It writes no bytecode: compiling
+# every module of both environments took most of their install (36 s without, 161-190 s with). Python
+# writes the bytecode of what it imports instead, once: PYTHONDONTWRITEBYTECODE (set on some machines) is
+# cleared for these recipes, or every process would compile its imports again (25 s against 12 s to import
+# the app's libraries).
+export PYTHONDONTWRITEBYTECODE :=
 FIND_LINKS := $(shell $(PYTHON) -m pip config get global.find-links 2>/dev/null)
-uv_install = $(1)/bin/uv pip install -q --python $(1)/bin/python --compile-bytecode \
+uv_install = $(1)/bin/uv pip install -q --python $(1)/bin/python \
   $(addprefix --find-links ,$(FIND_LINKS)) --upgrade-package pip
 
 $(STAMP): pyproject.toml constraints.txt
