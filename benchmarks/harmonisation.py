@@ -236,11 +236,12 @@ def intensity_part(spectra: list, groups: dict) -> None:
     ratios = lambda h: np.array([h[0] / h[1], h[4] / h[1]])  # noqa: E731 - two ratios of one vector
     shifts = ASTM_E1840[[0, 4, 1]]
     leds: dict[str, tuple[str, np.ndarray]] = {}  # group -> (LED model, its smoothed counts at shifts)
+    smoothing = IntensitySettings(**task["intensity"])
     for s in spectra:
         g = groups.get(group_name(s.metadata, task["group_by"]))
         if s.metadata["material"] == "LED" and g is not None and g.wavenumber is not None:
             axis, y = g.wavenumber.calibrate_spectrum(s.wavenumbers, s.intensities)
-            counts = np.interp(shifts, axis, smooth_standard(axis, y, IntensitySettings(**task["intensity"])))
+            counts = np.interp(shifts, axis, smooth_standard(axis, y, smoothing))
             leds[g.group] = (str(s.metadata.get("sample", "")), counts[:2] / counts[2])
         if s.metadata["material"] != "polystyrene" or g is None or g.wavenumber is None:
             continue
