@@ -34,6 +34,7 @@ from sensorbot.spectra.instrument.intensity_calibration import (
     IntensitySettings,
     calibrate_intensity,
 )
+from sensorbot.spectra.instrument.stored import write_stored
 from sensorbot.spectra.instrument.wavenumber_calibration import (
     StandardError,
     WavenumberCalibration,
@@ -225,35 +226,57 @@ def pool_zeros(
 
 
 def store(calibrations: Mapping[str, GroupCalibration], folder: Path) -> list[Path]:
-    """Write every calibration as ``<group>.wavenumber.json`` / ``<group>.intensity.json``; the paths."""
+    """Write every calibration as ``<group>.wavenumber.json`` / ``<group>.intensity.json``; the paths.
+
+    Each file is replaced whole (:func:`stored.write_stored`). A group's files are replaced as a set: a file
+    of that group which this calibration does not produce (an SRM refused this time) is removed, so that
+    :func:`apply_calibrations` never pairs it with the new wavenumber calibration it was not made on (the run
+    that wrote it keeps it among its artifacts). Files of groups not in ``calibrations`` are left as they are."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, calib in calibrations.items():
-        if calib.wavenumber is not None:
-            paths.append(folder / f"{name}.wavenumber.json")
-            paths[-1].write_text(calib.wavenumber.to_json())
-        if calib.intensity is not None:
-            paths.append(folder / f"{name}.intensity.json")
-            paths[-1].write_text(calib.intensity.to_json())
+        for kind, part in (("wavenumber", calib.wavenumber), ("intensity", calib.intensity)):
+            path = folder / f"{name}.{kind}.json"
+            if part is None:
+                path.unlink(missing_ok=True)
+                continue
+            write_stored(path, part.to_json())
+            paths.append(path)
     return paths
+
+
+def read_store(
+    folder: Path, intensity: bool = True
+) -> dict[str, tuple[WavenumberCalibration | None, IntensityCalibration | None]]:
+    """Every group's stored calibrations in ``folder`` (``intensity``: its intensity curve too), each file
+    validated (:func:`stored.read_stored`), by group name."""
+    groups: dict[str, list[Any]] = {}
+    for kind, cls in (("wavenumber", WavenumberCalibration), ("intensity", IntensityCalibration)):
+        if kind == "intensity" and not intensity:
+            continue
+        for path in sorted(folder.glob(f"*.{kind}.json")):
+            name = path.name.removesuffix(f".{kind}.json")
+            groups.setdefault(name, [None, None])[kind == "intensity"] = cls.load(path)
+    return {name: (wave, curve) for name, (wave, curve) in groups.items()}
 
 
 def apply_calibrations(
     spectra: Sequence[Spectrum], folder: Path, group_by: Sequence[str] = ("instrument", "OP"), intensity: bool = True
 ) -> list[Spectrum]:
     """The spectra with their group's stored calibrations applied (metadata ``wavenumber_calibrated`` and
-    ``intensity_calibrated`` say which); spectra of groups without a stored calibration pass unchanged."""
+    ``intensity_calibrated`` say which); spectra of groups without a stored calibration pass unchanged.
+    Every file in ``folder`` is read and validated once (:func:`read_store`)."""
+    stored = read_store(folder, intensity)
     out = []
     for s in spectra:
-        name = group_name(s.metadata, group_by)
+        wavenumber, response = stored.get(group_name(s.metadata, group_by), (None, None))
         axis, y = s.wavenumbers, s.intensities
         meta = dict(s.metadata)
-        wave_file, int_file = folder / f"{name}.wavenumber.json", folder / f"{name}.intensity.json"
-        meta["wavenumber_calibrated"] = wave_file.is_file()
-        if wave_file.is_file():
-            axis, y = WavenumberCalibration.load(wave_file).calibrate_spectrum(axis, y)
-        meta["intensity_calibrated"] = bool(intensity and int_file.is_file())
-        if meta["intensity_calibrated"]:
-            axis, y = IntensityCalibration.load(int_file).apply(axis, y)
+        meta["wavenumber_calibrated"] = wavenumber is not None
+        if wavenumber is not None:
+            axis, y = wavenumber.calibrate_spectrum(axis, y)
+        meta["intensity_calibrated"] = response is not None
+        if response is not None:
+            axis, y = response.apply(axis, y)
         out.append(Spectrum(np.asarray(axis), np.asarray(y), meta))
     return out

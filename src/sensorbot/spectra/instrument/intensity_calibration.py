@@ -34,13 +34,13 @@ from typing import Any
 
 import numpy as np
 from numpy.polynomial import polynomial as P
-from pydantic import ConfigDict
+from pydantic import ConfigDict, with_config
 from pydantic.dataclasses import dataclass as pydantic_dataclass
 from scipy.signal import medfilt, savgol_filter
 
 from sensorbot.registry import PREPROCESS
 from sensorbot.registry.declare import declared
-from sensorbot.spectra.instrument.stored import StoredCalibrationStep
+from sensorbot.spectra.instrument.stored import StoredCalibrationStep, read_stored
 from sensorbot.spectra.instrument.wavenumber_calibration import StandardError, check_not_saturated
 
 
@@ -87,9 +87,11 @@ class IntensitySettings:
     max_spacing_ratio: float = 1.3
 
 
+@with_config(ConfigDict(extra="forbid"))
 @dataclass
 class IntensityCalibration:
-    """A correction curve ``K`` on ``shift`` (cm⁻¹, calibrated axis) for one instrument."""
+    """A correction curve ``K`` on ``shift`` (cm⁻¹, calibrated axis) for one instrument: at least two points,
+    ``shift`` increasing, ``K`` finite and positive."""
 
     instrument: str
     srm: str
@@ -97,6 +99,15 @@ class IntensityCalibration:
     shift: list[float]
     correction: list[float]
     srm_file: str = ""
+
+    def __post_init__(self) -> None:
+        shift, k = np.asarray(self.shift, dtype=float), np.asarray(self.correction, dtype=float)
+        if shift.size < 2 or shift.shape != k.shape:
+            raise ValueError(f"shift and correction: {shift.size} and {k.size} values; need as many, at least 2")
+        if not (np.all(np.isfinite(shift)) and np.all(np.diff(shift) > 0)):
+            raise ValueError("shift: not a finite increasing axis (cm^-1)")
+        if not (np.all(np.isfinite(k)) and np.all(k > 0)):
+            raise ValueError("correction: not finite and positive at every shift")
 
     def apply(self, wavenumbers: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(axis, X · K)`` on the part of ``wavenumbers`` inside the curve's range (cropped outside)."""
@@ -115,7 +126,8 @@ class IntensityCalibration:
 
     @classmethod
     def load(cls, path: Path | str) -> IntensityCalibration:
-        return cls(**json.loads(Path(path).read_text()))
+        """The calibration a file written by :meth:`to_json` holds (validated: :func:`stored.read_stored`)."""
+        return read_stored(cls, path)
 
 
 def smooth_standard(axis: np.ndarray, y: np.ndarray, settings: IntensitySettings) -> np.ndarray:

@@ -49,21 +49,22 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import pandas as pd
 from numpy.polynomial import polynomial as P
 from pybaselines import Baseline
-from pydantic import ConfigDict
+from pydantic import ConfigDict, with_config
 from pydantic.dataclasses import dataclass as pydantic_dataclass
 from scipy.ndimage import median_filter
 from scipy.optimize import curve_fit
 from scipy.signal import find_peaks
+from typing_extensions import TypedDict
 
 from sensorbot.registry import PREPROCESS
 from sensorbot.registry.declare import declared
-from sensorbot.spectra.instrument.stored import StoredCalibrationStep
+from sensorbot.spectra.instrument.stored import StoredCalibrationStep, read_stored
 
 SILICON_SHIFT = 520.45  # cm^-1, first-order optical phonon of crystalline silicon at room temperature
 
@@ -202,7 +203,7 @@ def fit_windows(
     domain: tuple[float, float],
     coefficients: Sequence[float],
     order: int,
-) -> list[dict[str, Any]]:
+) -> list[DetectorWindow]:
     """One correction per detector window between ``seams`` from the matched lines inside it: a polynomial of
     ``order`` when the window holds at least ``order + 2`` lines, else the global polynomial shifted onto its
     one or more lines; a window without lines keeps the global polynomial (and gets no entry)."""
@@ -272,6 +273,36 @@ class WavenumberSettings:
     seam_step_change: float = 0.02
 
 
+@with_config(ConfigDict(extra="forbid"))
+class DetectorWindow(TypedDict):
+    """One detector window's own correction (module docs, stitched spectra): its ``start``/``stop`` on the
+    instrument axis (cm⁻¹, ``None``: open), its polynomial's ``domain`` and ``coefficients``, its line count."""
+
+    start: float | None
+    stop: float | None
+    domain: tuple[float, float]
+    coefficients: list[float]
+    lines: int
+
+
+@with_config(ConfigDict(extra="forbid"))
+class SiliconBand(TypedDict):
+    """The silicon band found in one spectrum: its ``file``, ``position`` (cm⁻¹, Neon-corrected) and height."""
+
+    file: str
+    position: float
+    height: float
+
+
+def check_curve(where: str, domain: Sequence[float], coefficients: Sequence[float]) -> None:
+    """A correction polynomial must have an increasing finite domain and finite coefficients (ValueError)."""
+    if not (np.all(np.isfinite(domain)) and domain[0] < domain[1]):
+        raise ValueError(f"{where}domain: {list(domain)} is not an increasing range of shifts (cm^-1)")
+    if not coefficients or not np.all(np.isfinite(coefficients)):
+        raise ValueError(f"{where}coefficients: {list(coefficients)} are not finite polynomial coefficients")
+
+
+@with_config(ConfigDict(extra="forbid"))
 @dataclass
 class WavenumberCalibration:
     """A fitted instrument axis correction: ``calibrated = x + poly(t(x)) + silicon_offset``.
@@ -293,11 +324,21 @@ class WavenumberCalibration:
     silicon_offset: float = 0.0
     neon_file: str = ""
     silicon_files: list[str] = field(default_factory=list)
-    lines: list[dict[str, float]] = field(default_factory=list)
-    silicon: list[dict[str, Any]] = field(default_factory=list)
-    windows: list[dict[str, Any]] = field(default_factory=list)
+    lines: list[dict[str, float | bool]] = field(default_factory=list)
+    silicon: list[SiliconBand] = field(default_factory=list)
+    windows: list[DetectorWindow] = field(default_factory=list)
     loo_rms: dict[str, float] = field(default_factory=dict)
     seam_step_change: float = 0.02
+
+    def __post_init__(self) -> None:
+        check_curve("", self.domain, self.coefficients)
+        if not np.isfinite(self.silicon_offset):
+            raise ValueError(f"silicon_offset: {self.silicon_offset} is not a finite shift (cm^-1)")
+        for i, window in enumerate(self.windows):
+            check_curve(f"windows.{i}.", window["domain"], window["coefficients"])
+            start, stop = window["start"], window["stop"]
+            if start is not None and stop is not None and not start < stop:
+                raise ValueError(f"windows.{i}: start {start} is not below stop {stop} (cm^-1)")
 
     def neon_only(self, x: np.ndarray, windows: bool = True) -> np.ndarray:
         """``x`` corrected by the Neon curve alone (no silicon offset): with ``windows``, each detector
@@ -343,14 +384,9 @@ class WavenumberCalibration:
         return json.dumps(asdict(self), indent=1)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> WavenumberCalibration:
-        data = dict(data)
-        data["domain"] = tuple(data["domain"])
-        return cls(**data)
-
-    @classmethod
     def load(cls, path: Path | str) -> WavenumberCalibration:
-        return cls.from_dict(json.loads(Path(path).read_text()))
+        """The calibration a file written by :meth:`to_json` holds (validated: :func:`stored.read_stored`)."""
+        return read_stored(cls, path)
 
 
 def starting_offset(measured: np.ndarray, reference: np.ndarray, settings: WavenumberSettings) -> list[float]:
@@ -402,7 +438,7 @@ def match_lines(
 
 def fit_neon(
     x: np.ndarray, y: np.ndarray, laser_nm: float, settings: WavenumberSettings, what: str
-) -> tuple[list[float], tuple[float, float], pd.DataFrame, list[dict[str, Any]], dict[str, float]]:
+) -> tuple[list[float], tuple[float, float], pd.DataFrame, list[DetectorWindow], dict[str, float]]:
     """The Neon part: polynomial coefficients, domain, the matched-line table, the detector windows' own
     corrections and the leave-one-line-out RMS of both models (module docs, step 1)."""
     check_not_saturated(y, what, settings.saturation_points)

@@ -80,11 +80,16 @@ class Ramanchada2Dataset:
 
     def check_relations(self) -> None:
         folder = resolve_path(self.path)
-        if self.calibrated is not None and not resolve_path(self.calibrated, "calibrated", must_exist=False).is_dir():
-            raise ValueError(
-                f"parameter 'calibrated': {self.calibrated!r} is not a folder of stored calibrations; run "
-                "experiment=instrument_calibration (task.store) first"
-            )
+        if self.calibrated is not None:
+            store = resolve_path(self.calibrated, "calibrated", must_exist=False)
+            if not store.is_dir():
+                raise ValueError(
+                    f"parameter 'calibrated': {self.calibrated!r} is not a folder of stored calibrations; run "
+                    "experiment=instrument_calibration (task.store) first"
+                )
+            from sensorbot.spectra.instrument.instruments import read_store
+
+            read_store(store, self.calibrated_intensity)
         if not (folder / "metadata.csv").is_file():
             raise ValueError(f"parameter 'path': {self.path!r} has no metadata.csv (looked in {folder})")
         check_resample(self.resample)
