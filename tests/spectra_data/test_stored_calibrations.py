@@ -16,7 +16,7 @@ from sensorbot.registry import PREPROCESS, build
 from sensorbot.spectra.instrument import intensity_calibration as ic
 from sensorbot.spectra.instrument import stored as stored_module
 from sensorbot.spectra.instrument import wavenumber_calibration as wc
-from sensorbot.spectra.instrument.instruments import GroupCalibration, apply_calibrations, store
+from sensorbot.spectra.instrument.instruments import GroupCalibration, apply_calibrations, read_store, store
 from sensorbot.spectra.instrument.stored import StoredCalibrationError
 from sensorbot.spectra.model import Spectrum
 from tests.conftest import require_shared
@@ -52,7 +52,7 @@ def test_a_stored_calibration_reads_back_as_written(tmp_path: Path) -> None:
     wave, intensity = wc.WavenumberCalibration.load(paths[0]), ic.IntensityCalibration.load(paths[1])
     assert wave.to_json() == WAVE.to_json() and intensity == INTENSITY  # NaN != NaN: compare the JSON
     assert wave.lines[1]["used"] is True and wave.domain == (200.0, 1800.0)
-    (out,) = apply_calibrations([spectrum()], tmp_path)
+    (out,) = apply_calibrations([spectrum()], read_store(tmp_path))
     axis, y = INTENSITY.apply(*WAVE.calibrate_spectrum(spectrum().wavenumbers, spectrum().intensities))
     np.testing.assert_array_equal(out.wavenumbers, axis)
     np.testing.assert_array_equal(out.intensities, y)
@@ -110,7 +110,7 @@ def test_a_damaged_stored_calibration_is_refused_naming_the_file_and_the_key(tmp
     path = tmp_path / f"X_01.{kind}.json"
     path.write_text(how(path.read_text()))
     with pytest.raises(StoredCalibrationError) as refused:  # the datasets' `calibrated` option
-        apply_calibrations([spectrum()], tmp_path)
+        apply_calibrations([spectrum()], read_store(tmp_path))
     assert str(path) in str(refused.value) and expected in str(refused.value), str(refused.value)
     with pytest.raises(Exception) as step:  # the preprocess step, built from its YAML node
         build(PREPROCESS, {"name": f"{kind}_calibration", "file": str(path)})
@@ -131,7 +131,7 @@ def test_a_re_run_replaces_a_groups_files_as_a_set_and_leaves_other_groups(tmp_p
     ]
     assert wc.WavenumberCalibration.load(tmp_path / "X_01.wavenumber.json") == moved
     assert {p.name: p.read_text() for p in tmp_path.glob("Y_01.*")} == before_y
-    (out,) = apply_calibrations([spectrum()], tmp_path)
+    (out,) = apply_calibrations([spectrum()], read_store(tmp_path))
     assert out.metadata["wavenumber_calibrated"] and not out.metadata["intensity_calibrated"]
 
 

@@ -16,7 +16,7 @@ The intensity calibration needs the group's own SRM spectrum (the response depen
 path), recorded with the point spacing of the Neon spectrum that calibrated the group (another spacing is
 another grating or detector setting). Calibrations are stored as JSON, ``<group>.wavenumber.json`` and
 ``<group>.intensity.json`` (group = the ``group_by`` values joined by ``_``), which
-:func:`apply_calibrations` (the datasets' ``calibrated`` option) reads back.
+:func:`read_store` reads back and :func:`apply_calibrations` applies (the datasets' ``calibrated`` option).
 """
 
 from __future__ import annotations
@@ -245,28 +245,30 @@ def store(calibrations: Mapping[str, GroupCalibration], folder: Path) -> list[Pa
     return paths
 
 
-def read_store(
-    folder: Path, intensity: bool = True
-) -> dict[str, tuple[WavenumberCalibration | None, IntensityCalibration | None]]:
+#: A group's stored calibrations: its wavenumber calibration and its intensity curve, either may be absent.
+Stored = tuple[WavenumberCalibration | None, IntensityCalibration | None]
+
+
+def read_store(folder: Path, intensity: bool = True) -> dict[str, Stored]:
     """Every group's stored calibrations in ``folder`` (``intensity``: its intensity curve too), each file
     validated (:func:`stored.read_stored`), by group name."""
-    groups: dict[str, list[Any]] = {}
-    for kind, cls in (("wavenumber", WavenumberCalibration), ("intensity", IntensityCalibration)):
-        if kind == "intensity" and not intensity:
-            continue
-        for path in sorted(folder.glob(f"*.{kind}.json")):
-            name = path.name.removesuffix(f".{kind}.json")
-            groups.setdefault(name, [None, None])[kind == "intensity"] = cls.load(path)
-    return {name: (wave, curve) for name, (wave, curve) in groups.items()}
+    waves = {p.name.removesuffix(".wavenumber.json"): p for p in folder.glob("*.wavenumber.json")}
+    curves = {p.name.removesuffix(".intensity.json"): p for p in folder.glob("*.intensity.json")} if intensity else {}
+    return {
+        name: (
+            WavenumberCalibration.load(waves[name]) if name in waves else None,
+            IntensityCalibration.load(curves[name]) if name in curves else None,
+        )
+        for name in sorted(waves.keys() | curves.keys())
+    }
 
 
 def apply_calibrations(
-    spectra: Sequence[Spectrum], folder: Path, group_by: Sequence[str] = ("instrument", "OP"), intensity: bool = True
+    spectra: Sequence[Spectrum], stored: Mapping[str, Stored], group_by: Sequence[str] = ("instrument", "OP")
 ) -> list[Spectrum]:
-    """The spectra with their group's stored calibrations applied (metadata ``wavenumber_calibrated`` and
-    ``intensity_calibrated`` say which); spectra of groups without a stored calibration pass unchanged.
-    Every file in ``folder`` is read and validated once (:func:`read_store`)."""
-    stored = read_store(folder, intensity)
+    """The spectra with their group's ``stored`` calibrations (:func:`read_store`) applied (metadata
+    ``wavenumber_calibrated`` and ``intensity_calibrated`` say which); spectra of groups without a stored
+    calibration pass unchanged."""
     out = []
     for s in spectra:
         wavenumber, response = stored.get(group_name(s.metadata, group_by), (None, None))

@@ -9,6 +9,7 @@ polystyrene.
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -81,18 +82,23 @@ class Ramanchada2Dataset:
     def check_relations(self) -> None:
         folder = resolve_path(self.path)
         if self.calibrated is not None:
-            store = resolve_path(self.calibrated, "calibrated", must_exist=False)
-            if not store.is_dir():
-                raise ValueError(
-                    f"parameter 'calibrated': {self.calibrated!r} is not a folder of stored calibrations; run "
-                    "experiment=instrument_calibration (task.store) first"
-                )
-            from sensorbot.spectra.instrument.instruments import read_store
-
-            read_store(store, self.calibrated_intensity)
+            self.stored_calibrations_  # noqa: B018 - reading every stored file is the check that they can be used
         if not (folder / "metadata.csv").is_file():
             raise ValueError(f"parameter 'path': {self.path!r} has no metadata.csv (looked in {folder})")
         check_resample(self.resample)
+
+    @cached_property
+    def stored_calibrations_(self) -> dict[str, Any]:
+        """The calibrations stored in ``calibrated``, by group, each file validated (read once)."""
+        store = resolve_path(self.calibrated, "calibrated", must_exist=False)
+        if not store.is_dir():
+            raise ValueError(
+                f"parameter 'calibrated': {self.calibrated!r} is not a folder of stored calibrations; run "
+                "experiment=instrument_calibration (task.store) first"
+            )
+        from sensorbot.spectra.instrument.instruments import read_store
+
+        return read_store(store, self.calibrated_intensity)
 
     def table(self) -> pd.DataFrame:
         """``metadata.csv`` plus ``instrument`` (folder) and ``material``, filtered."""
@@ -125,8 +131,7 @@ class Ramanchada2Dataset:
         if self.calibrated is not None:
             from sensorbot.spectra.instrument.instruments import apply_calibrations
 
-            folder = resolve_path(self.calibrated, "calibrated")
-            spectra = apply_calibrations(spectra, folder, intensity=self.calibrated_intensity)
+            spectra = apply_calibrations(spectra, self.stored_calibrations_)
         return spectra
 
     def load(self) -> SpectralSet:
