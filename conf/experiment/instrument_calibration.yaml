@@ -2,7 +2,9 @@
 # Calibrate every ramanchada2 instrument (folder + optical path) from its own standards: wavenumber axis from
 # the Neon lamp and silicon's 520.45 cm^-1 band, intensity response from NIST SRM 2241 (785 nm) / 2242a (532 nm).
 # `store` keeps the calibrations for the dataset option `calibrated` (e.g. dataset.calibrated=<store>). A run
-# replaces the files of the groups it calibrates, each file whole; the option checks every file before a run.
+# replaces the files of the groups it calibrates, each file whole, one run at a time (`<store>/.store.lock`);
+# the option checks every file before a run, and that each intensity curve lies beside the wavenumber file it
+# was stored with.
 #   sensorbot experiment=instrument_calibration
 defaults:
   - /dataset: ramanchada2

@@ -1,12 +1,14 @@
 """Stored calibrations (``instrument_calibration``'s ``task.store``): validated when read back, so that a damaged
 or foreign file is an error naming the file and the key; replaced whole when written; a group's files replaced
-as a set."""
+as a set, by one run at a time, and refused when the pair was not written together."""
 
 from __future__ import annotations
 
 import json
 import os
+import threading
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +52,8 @@ def test_a_stored_calibration_reads_back_as_written(tmp_path: Path) -> None:
     paths = store({"X_01": group(WAVE, INTENSITY)}, tmp_path)
     assert [p.name for p in paths] == ["X_01.wavenumber.json", "X_01.intensity.json"]
     wave, intensity = wc.WavenumberCalibration.load(paths[0]), ic.IntensityCalibration.load(paths[1])
-    assert wave.to_json() == WAVE.to_json() and intensity == INTENSITY  # NaN != NaN: compare the JSON
+    assert wave.to_json() == WAVE.to_json()  # NaN != NaN: compare the JSON
+    assert intensity == replace(INTENSITY, wavenumber_digest=stored_module.digest(paths[0].read_bytes()))
     assert wave.lines[1]["used"] is True and wave.domain == (200.0, 1800.0)
     (out,) = apply_calibrations([spectrum()], read_store(tmp_path))
     axis, y = INTENSITY.apply(*WAVE.calibrate_spectrum(spectrum().wavenumbers, spectrum().intensities))
@@ -100,6 +103,7 @@ DAMAGED: dict[str, tuple[str, Callable[[str], str], str]] = {
     "a negative correction": ("intensity", edit("correction", [0.9, -1.0, 1.2]), "correction: not finite and positive"),
     "unequal lengths": ("intensity", edit("correction", [0.9, 1.0]), "shift and correction: 3 and 2 values"),
     "a number as text": ("intensity", edit("laser_nm", "785"), "laser_nm: Input should be a valid number"),
+    "a digest that is no SHA-256": ("intensity", edit("wavenumber_digest", "abc"), "wavenumber_digest: 'abc' is not"),
 }
 
 
@@ -124,7 +128,7 @@ def test_a_re_run_replaces_a_groups_files_as_a_set_and_leaves_other_groups(tmp_p
     moved = wc.WavenumberCalibration("X", 785.0, (200.0, 1800.0), [0.7, 0.1])
     # this time X_01's SRM was refused: its old intensity curve, made on the old axis, must not stay beside
     assert [p.name for p in store({"X_01": group(moved, None)}, tmp_path)] == ["X_01.wavenumber.json"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == [
+    assert sorted(p.name for p in tmp_path.glob("*.json")) == [
         "X_01.wavenumber.json",
         "Y_01.intensity.json",
         "Y_01.wavenumber.json",
@@ -176,3 +180,84 @@ def test_a_damaged_file_in_the_dataset_options_store_is_refused_before_the_run(s
     assert "sensorbot: error: dataset" in run.output, run.output[-3000:]
     assert f"{folder / 'ICV_BW785_100.wavenumber.json'}: not a WavenumberCalibration" in run.output, run.output[-3000:]
     assert "Traceback" not in run.output and run.run_id is None
+
+
+def test_an_intensity_curve_beside_a_wavenumber_file_it_was_not_stored_with_is_refused(tmp_path: Path) -> None:
+    """What a run killed between its two writes leaves: the new wavenumber file beside the old curve."""
+    store({"X_01": group(WAVE, INTENSITY)}, tmp_path)
+    moved = wc.WavenumberCalibration("X", 785.0, (200.0, 1800.0), [0.7, 0.1])
+    stored_module.write_stored(tmp_path / "X_01.wavenumber.json", moved.to_json())
+    with pytest.raises(StoredCalibrationError) as refused:
+        read_store(tmp_path)
+    message = str(refused.value)
+    assert str(tmp_path / "X_01.intensity.json") in message and str(tmp_path / "X_01.wavenumber.json") in message
+    assert "stored on another wavenumber calibration" in message and "task.store" in message
+    assert read_store(tmp_path, intensity=False)["X_01"][0] == moved  # the wavenumber file alone is still usable
+
+
+@pytest.mark.parametrize("which", ["a curve without a digest beside its axis file", "a curve whose axis file is gone"])
+def test_an_intensity_curve_whose_wavenumber_pairing_does_not_hold_is_refused(tmp_path: Path, which: str) -> None:
+    store({"X_01": group(WAVE, INTENSITY)}, tmp_path)
+    curve = tmp_path / "X_01.intensity.json"
+    if which.startswith("a curve without"):  # as a file stored before curves recorded their axis
+        curve.write_text(drop("wavenumber_digest")(curve.read_text()))
+    else:
+        (tmp_path / "X_01.wavenumber.json").unlink()
+    with pytest.raises(StoredCalibrationError, match="run instrument_calibration again") as refused:
+        read_store(tmp_path)
+    assert str(curve) in str(refused.value)
+
+
+def test_a_curve_made_on_the_instruments_own_axis_reads_back_without_a_wavenumber_file(tmp_path: Path) -> None:
+    store({"X_01": group(None, INTENSITY)}, tmp_path)
+    assert json.loads((tmp_path / "X_01.intensity.json").read_text())["wavenumber_digest"] is None
+    assert read_store(tmp_path) == {"X_01": (None, INTENSITY)}
+
+
+def test_concurrent_stores_of_one_group_leave_one_runs_pair(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run A pauses after its first file; run B stores the same group meanwhile. Without the folder's lock B
+    would finish inside the pause and A's curve would land beside B's wavenumber file."""
+    first_written, b_done = threading.Event(), threading.Event()
+    real = stored_module.write_stored
+
+    def paused(path: Path, text: str) -> None:
+        real(path, text)
+        if threading.current_thread().name == "A" and path.name.endswith("wavenumber.json"):
+            first_written.set()
+            b_done.wait(timeout=2.0)  # B cannot finish while A holds the lock: the wait runs out
+
+    monkeypatch.setattr("sensorbot.spectra.instrument.instruments.write_stored", paused)
+    wave_a, curve_a = WAVE, INTENSITY
+    wave_b = wc.WavenumberCalibration("X", 785.0, (200.0, 1800.0), [0.7, 0.1])
+    curve_b = replace(INTENSITY, correction=[1.1, 1.0, 0.8])
+
+    def run_b() -> None:
+        first_written.wait(timeout=30.0)
+        store({"X_01": group(wave_b, curve_b)}, tmp_path)
+        b_done.set()
+
+    threads = [
+        threading.Thread(target=store, args=({"X_01": group(wave_a, curve_a)}, tmp_path), name="A"),
+        threading.Thread(target=run_b, name="B"),
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60.0)
+    assert b_done.is_set() and not any(t.is_alive() for t in threads)
+    wave, curve = read_store(tmp_path)["X_01"]
+    assert (wave, curve.correction) == (wave_b, curve_b.correction)  # B ran after A, whole
+
+
+def test_a_store_waits_for_the_folders_lock_and_says_which_folder_when_it_gives_up(tmp_path: Path) -> None:
+    with stored_module.store_lock(tmp_path):
+        done = []
+        writer = threading.Thread(target=lambda: done.append(store({"X_01": group(WAVE, INTENSITY)}, tmp_path)))
+        writer.start()
+        writer.join(timeout=0.5)
+        assert not done and not list(tmp_path.glob("*.json"))  # still waiting: nothing written under the lock
+        with pytest.raises(StoredCalibrationError, match=f"{tmp_path}: another run has held"):
+            with stored_module.store_lock(tmp_path, timeout_s=0.1):
+                pass
+    writer.join(timeout=30.0)
+    assert done and read_store(tmp_path)["X_01"][0].to_json() == WAVE.to_json()

@@ -34,7 +34,13 @@ from sensorbot.spectra.instrument.intensity_calibration import (
     IntensitySettings,
     calibrate_intensity,
 )
-from sensorbot.spectra.instrument.stored import write_stored
+from sensorbot.spectra.instrument.stored import (
+    StoredCalibrationError,
+    digest,
+    read_stored_digest,
+    store_lock,
+    write_stored,
+)
 from sensorbot.spectra.instrument.wavenumber_calibration import (
     StandardError,
     WavenumberCalibration,
@@ -228,20 +234,28 @@ def pool_zeros(
 def store(calibrations: Mapping[str, GroupCalibration], folder: Path) -> list[Path]:
     """Write every calibration as ``<group>.wavenumber.json`` / ``<group>.intensity.json``; the paths.
 
-    Each file is replaced whole (:func:`stored.write_stored`). A group's files are replaced as a set: a file
-    of that group which this calibration does not produce (an SRM refused this time) is removed, so that
+    Each file is replaced whole (:func:`stored.write_stored`), under the folder's lock (:func:`stored.store_lock`:
+    concurrent runs write one after the other). A group's files are replaced as a set: a file of that group
+    which this calibration does not produce (an SRM refused this time) is removed, so that
     :func:`apply_calibrations` never pairs it with the new wavenumber calibration it was not made on (the run
-    that wrote it keeps it among its artifacts). Files of groups not in ``calibrations`` are left as they are."""
+    that wrote it keeps it among its artifacts), and the intensity curve records the digest of the wavenumber
+    file written with it, which :func:`read_store` checks (a run killed between the two writes leaves a pair
+    that is refused, not applied). Files of groups not in ``calibrations`` are left as they are."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, calib in calibrations.items():
-        for kind, part in (("wavenumber", calib.wavenumber), ("intensity", calib.intensity)):
-            path = folder / f"{name}.{kind}.json"
-            if part is None:
-                path.unlink(missing_ok=True)
-                continue
-            write_stored(path, part.to_json())
-            paths.append(path)
+    with store_lock(folder):
+        for name, calib in calibrations.items():
+            wave = calib.wavenumber.to_json() if calib.wavenumber is not None else None
+            curve = calib.intensity
+            if curve is not None:
+                curve = replace(curve, wavenumber_digest=digest(wave) if wave is not None else None)
+            for kind, text in (("wavenumber", wave), ("intensity", curve.to_json() if curve else None)):
+                path = folder / f"{name}.{kind}.json"
+                if text is None:
+                    path.unlink(missing_ok=True)
+                    continue
+                write_stored(path, text)
+                paths.append(path)
     return paths
 
 
@@ -251,16 +265,25 @@ Stored = tuple[WavenumberCalibration | None, IntensityCalibration | None]
 
 def read_store(folder: Path, intensity: bool = True) -> dict[str, Stored]:
     """Every group's stored calibrations in ``folder`` (``intensity``: its intensity curve too), each file
-    validated (:func:`stored.read_stored`), by group name."""
+    validated (:func:`stored.read_stored`), by group name. An intensity curve must have been stored with the
+    wavenumber file beside it (its ``wavenumber_digest``), or without one if there is none: otherwise the
+    pair is a :class:`stored.StoredCalibrationError` naming both files."""
     waves = {p.name.removesuffix(".wavenumber.json"): p for p in folder.glob("*.wavenumber.json")}
     curves = {p.name.removesuffix(".intensity.json"): p for p in folder.glob("*.intensity.json")} if intensity else {}
-    return {
-        name: (
-            WavenumberCalibration.load(waves[name]) if name in waves else None,
-            IntensityCalibration.load(curves[name]) if name in curves else None,
-        )
-        for name in sorted(waves.keys() | curves.keys())
-    }
+    out: dict[str, Stored] = {}
+    for name in sorted(waves.keys() | curves.keys()):
+        wave, wave_digest = read_stored_digest(WavenumberCalibration, waves[name]) if name in waves else (None, None)
+        curve = IntensityCalibration.load(curves[name]) if name in curves else None
+        if curve is not None and curve.wavenumber_digest != wave_digest:
+            beside = f"the wavenumber calibration {waves[name]}" if name in waves else "no wavenumber calibration"
+            made = "on another" if curve.wavenumber_digest else "without a"
+            raise StoredCalibrationError(
+                f"{curves[name]}: this intensity curve was stored {made} wavenumber calibration, but lies beside "
+                f"{beside} (a run stopped between writing them, or files copied from two runs); run "
+                "instrument_calibration again with this folder as task.store"
+            )
+        out[name] = (wave, curve)
+    return out
 
 
 def apply_calibrations(

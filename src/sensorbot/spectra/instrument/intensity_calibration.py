@@ -26,6 +26,7 @@ points at 0.22 cm⁻¹).
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import asdict, dataclass
 from functools import cache
 from importlib import resources
@@ -91,7 +92,9 @@ class IntensitySettings:
 @dataclass
 class IntensityCalibration:
     """A correction curve ``K`` on ``shift`` (cm⁻¹, calibrated axis) for one instrument: at least two points,
-    ``shift`` increasing, ``K`` finite and positive."""
+    ``shift`` increasing, ``K`` finite and positive. ``wavenumber_digest`` (set when stored beside one) is the
+    :func:`stored.digest` of the wavenumber calibration file whose axis ``shift`` is on; ``None``: the
+    instrument's own axis."""
 
     instrument: str
     srm: str
@@ -99,6 +102,7 @@ class IntensityCalibration:
     shift: list[float]
     correction: list[float]
     srm_file: str = ""
+    wavenumber_digest: str | None = None
 
     def __post_init__(self) -> None:
         shift, k = np.asarray(self.shift, dtype=float), np.asarray(self.correction, dtype=float)
@@ -108,6 +112,8 @@ class IntensityCalibration:
             raise ValueError("shift: not a finite increasing axis (cm^-1)")
         if not (np.all(np.isfinite(k)) and np.all(k > 0)):
             raise ValueError("correction: not finite and positive at every shift")
+        if self.wavenumber_digest is not None and not re.fullmatch(r"[0-9a-f]{64}", self.wavenumber_digest):
+            raise ValueError(f"wavenumber_digest: {self.wavenumber_digest!r} is not a SHA-256 in hex")
 
     def apply(self, wavenumbers: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(axis, X · K)`` on the part of ``wavenumbers`` inside the curve's range (cropped outside)."""
