@@ -5,6 +5,8 @@ mapped into the package by ``setup.py``), so they are found the same way in a wh
 editable checkout.
 """
 
+import os
+import secrets
 from importlib.resources import files
 from pathlib import Path
 
@@ -39,3 +41,15 @@ def resolve_input(path: str | Path) -> Path:
     if p.parts[:1] == ("conf",):
         candidates.append(CONF_DIR.joinpath(*p.parts[1:]))
     return next((c for c in candidates if c.exists()), candidates[0])
+
+
+def staged_file(target: Path) -> tuple[int, Path]:
+    """A new empty file beside ``target``, for a write that ends in a rename onto it: its descriptor (open for
+    writing) and path. It gets the permissions a plain ``open`` gives (0666 less the umask), not the private
+    0600 of :mod:`tempfile`'s files, so that the renamed file is as readable to the lab as any other it writes."""
+    while True:
+        staged = target.with_name(f".{target.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(staged, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666), staged
+        except FileExistsError:
+            continue

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import threading
 from collections.abc import Callable
 from dataclasses import replace
@@ -153,6 +154,15 @@ def test_a_write_that_fails_midway_leaves_the_previous_calibration_whole(
     with pytest.raises(OSError, match="No space left"):
         store({"X_01": group(moved, INTENSITY)}, tmp_path)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # no half file, no temporary left
+
+
+def test_stored_files_get_the_umasks_permissions(tmp_path: Path) -> None:
+    previous = os.umask(0o022)
+    try:
+        paths = store({"X_01": group(WAVE, INTENSITY)}, tmp_path)
+    finally:
+        os.umask(previous)
+    assert {oct(stat.S_IMODE(p.stat().st_mode)) for p in paths} == {oct(0o644)}  # readable to the lab, as any file
 
 
 def test_writes_go_through_a_temporary_file_and_a_rename(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

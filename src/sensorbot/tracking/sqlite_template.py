@@ -23,6 +23,8 @@ import tempfile
 from importlib.metadata import version
 from pathlib import Path
 
+from sensorbot.paths import staged_file
+
 log = logging.getLogger(__name__)
 
 
@@ -88,7 +90,7 @@ def create_store(db: Path, artifact_root: str | None) -> None:
     try:
         template = _template()
         db.parent.mkdir(parents=True, exist_ok=True)
-        fd, staged = tempfile.mkstemp(dir=db.parent, prefix=".mlflow-", suffix=".db")
+        fd, staged = staged_file(db)
         os.close(fd)
         try:
             shutil.copyfile(template, staged)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import cached_property
@@ -24,6 +23,7 @@ from typing import Annotated, Any, ClassVar, TypeVar
 from filelock import FileLock, Timeout
 from pydantic import TypeAdapter, ValidationError
 
+from sensorbot.paths import staged_file
 from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 from sensorbot.spectra.readers.base import resolve_path
@@ -69,7 +69,7 @@ def _message(error: Any) -> str:
 
 def write_stored(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` whole or not at all (module docs)."""
-    handle, staged = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    handle, staged = staged_file(path)
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as file:
             file.write(text)
@@ -77,7 +77,7 @@ def write_stored(path: Path, text: str) -> None:
             os.fsync(file.fileno())
         os.replace(staged, path)
     except BaseException:
-        Path(staged).unlink(missing_ok=True)
+        staged.unlink(missing_ok=True)
         raise
 
 
