@@ -53,3 +53,19 @@ def staged_file(target: Path) -> tuple[int, Path]:
             return os.open(staged, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666), staged
         except FileExistsError:
             continue
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Replace the file ``path`` by ``text`` (UTF-8) whole or not at all: written and synced beside it
+    (:func:`staged_file`), then renamed onto it, so that a killed writer leaves the old file, never half a new
+    one, and concurrent writers leave one of theirs."""
+    handle, staged = staged_file(path)
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as file:
+            file.write(text)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(staged, path)
+    except BaseException:
+        staged.unlink(missing_ok=True)
+        raise

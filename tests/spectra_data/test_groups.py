@@ -90,6 +90,21 @@ def test_group_file_round_trip_restores_exactly(spectra_dir, tmp_path):
     assert (tmp_path / "groups" / "again.yaml").read_text() == text
 
 
+def test_a_save_that_fails_midway_leaves_the_previous_group_file_whole(spectra_dir, tmp_path, monkeypatch):
+    """``save_to`` is often the file the run read: a killed or failing write must not truncate it."""
+    files = all_files(spectra_dir)
+    path = save_groups([Group("healthy", files[:4])], tmp_path / "study.yaml")
+    before = path.read_bytes()
+
+    def full_disk(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        save_groups([Group("healthy", files[:4]), Group("more", files[4:])], path)
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["spectra", "study.yaml"]
+
+
 def test_group_file_pointing_at_missing_files_is_an_error(spectra_dir, tmp_path):
     files = all_files(spectra_dir)
     path = save_groups([Group("ok", files[:2]), Group("broken", files[2:4])], tmp_path / "g.yaml")

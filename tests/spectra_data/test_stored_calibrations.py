@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sensorbot import paths
+from sensorbot.paths import write_atomic
 from sensorbot.registry import PREPROCESS, build
 from sensorbot.spectra.instrument import intensity_calibration as ic
 from sensorbot.spectra.instrument import stored as stored_module
@@ -173,7 +175,7 @@ def test_writes_go_through_a_temporary_file_and_a_rename(tmp_path: Path, monkeyp
         renames.append((Path(src).name, Path(dst).name))
         real(src, dst)
 
-    monkeypatch.setattr(stored_module.os, "replace", recorded)
+    monkeypatch.setattr(paths.os, "replace", recorded)
     store({"X_01": group(WAVE, INTENSITY)}, tmp_path)
     assert [dst for _, dst in renames] == ["X_01.wavenumber.json", "X_01.intensity.json"]
     assert all(src.startswith(f".{dst}.") and src.endswith(".tmp") for src, dst in renames)
@@ -196,7 +198,7 @@ def test_an_intensity_curve_beside_a_wavenumber_file_it_was_not_stored_with_is_r
     """What a run killed between its two writes leaves: the new wavenumber file beside the old curve."""
     store({"X_01": group(WAVE, INTENSITY)}, tmp_path)
     moved = wc.WavenumberCalibration("X", 785.0, (200.0, 1800.0), [0.7, 0.1])
-    stored_module.write_stored(tmp_path / "X_01.wavenumber.json", moved.to_json())
+    write_atomic(tmp_path / "X_01.wavenumber.json", moved.to_json())
     with pytest.raises(StoredCalibrationError) as refused:
         read_store(tmp_path)
     message = str(refused.value)
@@ -228,7 +230,7 @@ def test_concurrent_stores_of_one_group_leave_one_runs_pair(tmp_path: Path, monk
     """Run A pauses after its first file; run B stores the same group meanwhile. Without the folder's lock B
     would finish inside the pause and A's curve would land beside B's wavenumber file."""
     first_written, b_done = threading.Event(), threading.Event()
-    real = stored_module.write_stored
+    real = write_atomic
 
     def paused(path: Path, text: str) -> None:
         real(path, text)
@@ -236,7 +238,7 @@ def test_concurrent_stores_of_one_group_leave_one_runs_pair(tmp_path: Path, monk
             first_written.set()
             b_done.wait(timeout=2.0)  # B cannot finish while A holds the lock: the wait runs out
 
-    monkeypatch.setattr("sensorbot.spectra.instrument.instruments.write_stored", paused)
+    monkeypatch.setattr("sensorbot.spectra.instrument.instruments.write_atomic", paused)
     wave_a, curve_a = WAVE, INTENSITY
     wave_b = wc.WavenumberCalibration("X", 785.0, (200.0, 1800.0), [0.7, 0.1])
     curve_b = replace(INTENSITY, correction=[1.1, 1.0, 0.8])

@@ -30,6 +30,7 @@ from sensorbot.guidance.openigtlink import (
     pack_transform,
 )
 from sensorbot.guidance.tracking import ProbeTracker
+from sensorbot.paths import write_atomic
 
 if TYPE_CHECKING:
     from sensorbot.guidance.live_view import LiveView
@@ -50,10 +51,7 @@ class SessionRecorder:
 
     def header(self, data: dict[str, Any]) -> None:
         """Write (or rewrite, e.g. after registration) the session header."""
-        path = self.folder / "session.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(data, indent=2, default=_plain))
-        tmp.replace(path)
+        write_atomic(self.folder / "session.json", json.dumps(data, indent=2, default=_plain))
 
     def write(self, stream: str, record: dict[str, Any]) -> None:
         file = self._files[stream]

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sensorbot.paths import write_atomic
 from sensorbot.registry import READER, build
 from sensorbot.spectra.model import SpectralSet, Spectrum
 
@@ -193,7 +194,10 @@ def _relative(path: str, folder: Path) -> str:
 
 
 def save_groups(groups: Iterable[Group], path: str | Path) -> Path:
-    """Write a group file: each group's name, notes, range (cm⁻¹) and files relative to the file's folder."""
+    """Write a group file: each group's name, notes, range (cm⁻¹) and files relative to the file's folder.
+
+    The file is replaced whole (:func:`sensorbot.paths.write_atomic`): ``save_to`` is often the group file the
+    run read, and a killed run must leave it as it was."""
     path = Path(path)
     groups = list(groups)
     names = [g.name for g in groups]
@@ -213,7 +217,7 @@ def save_groups(groups: Iterable[Group], path: str | Path) -> Path:
         ],
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(doc, sort_keys=False, allow_unicode=True))
+    write_atomic(path, yaml.safe_dump(doc, sort_keys=False, allow_unicode=True))
     return path
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sensorbot.paths import write_atomic
 from sensorbot.registry import ConfigError
 from sensorbot.tracking.sqlite_template import create_store
 
@@ -196,7 +197,7 @@ def write_run_record(output_dir: Path, run_id: str, uri: str) -> Path:
     with ``tracking.uri=...`` is in none of the default places.
     """
     path = Path(output_dir) / RUN_RECORD
-    path.write_text(json.dumps({"run_id": run_id, "tracking_uri": uri}, indent=2) + "\n")
+    write_atomic(path, json.dumps({"run_id": run_id, "tracking_uri": uri}, indent=2) + "\n")
     return path
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from sensorbot.paths import write_atomic
 from sensorbot.spectra.instrument.intensity_calibration import (
     IntensityCalibration,
     IntensitySettings,
@@ -39,7 +40,6 @@ from sensorbot.spectra.instrument.stored import (
     digest,
     read_stored_digest,
     store_lock,
-    write_stored,
 )
 from sensorbot.spectra.instrument.wavenumber_calibration import (
     StandardError,
@@ -234,13 +234,13 @@ def pool_zeros(
 def store(calibrations: Mapping[str, GroupCalibration], folder: Path) -> list[Path]:
     """Write every calibration as ``<group>.wavenumber.json`` / ``<group>.intensity.json``; the paths.
 
-    Each file is replaced whole (:func:`stored.write_stored`), under the folder's lock (:func:`stored.store_lock`:
-    concurrent runs write one after the other). A group's files are replaced as a set: a file of that group
-    which this calibration does not produce (an SRM refused this time) is removed, so that
-    :func:`apply_calibrations` never pairs it with the new wavenumber calibration it was not made on (the run
-    that wrote it keeps it among its artifacts), and the intensity curve records the digest of the wavenumber
-    file written with it, which :func:`read_store` checks (a run killed between the two writes leaves a pair
-    that is refused, not applied). Files of groups not in ``calibrations`` are left as they are."""
+    Each file is replaced whole (:func:`sensorbot.paths.write_atomic`), under the folder's lock
+    (:func:`stored.store_lock`: concurrent runs write one after the other). A group's files are replaced as a
+    set: a file of that group which this calibration does not produce (an SRM refused this time) is removed,
+    so that :func:`apply_calibrations` never pairs it with the new wavenumber calibration it was not made on
+    (the run that wrote it keeps it among its artifacts), and the intensity curve records the digest of the
+    wavenumber file written with it, which :func:`read_store` checks (a run killed between the two writes
+    leaves a pair that is refused, not applied). Files of groups not in ``calibrations`` are left as they are."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     with store_lock(folder):
@@ -254,7 +254,7 @@ def store(calibrations: Mapping[str, GroupCalibration], folder: Path) -> list[Pa
                 if text is None:
                     path.unlink(missing_ok=True)
                     continue
-                write_stored(path, text)
+                write_atomic(path, text)
                 paths.append(path)
     return paths
 

@@ -4,16 +4,15 @@ the step is built if unusable).
 
 A stored file is JSON that :func:`read_stored` validates against its dataclass with pydantic (strict types,
 every key known and present, the dataclass's own invariants): a truncated, hand-edited or foreign file is an
-error naming the file and the keys at fault, and nothing in it is executed. :func:`write_stored` replaces a
-file whole (a temporary file beside it, then a rename), so that a killed run or a concurrent one never leaves
-half a calibration behind; :func:`store_lock` lets one writer at a time replace a folder's files, and
-:func:`digest` is how an intensity curve names the wavenumber calibration whose axis it was made on.
+error naming the file and the keys at fault, and nothing in it is executed. A run replaces each file whole
+(:func:`sensorbot.paths.write_atomic`), so that a killed run never leaves half a calibration behind;
+:func:`store_lock` lets one writer at a time replace a folder's files, and :func:`digest` is how an intensity
+curve names the wavenumber calibration whose axis it was made on.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import cached_property
@@ -23,7 +22,6 @@ from typing import Annotated, Any, ClassVar, TypeVar
 from filelock import FileLock, Timeout
 from pydantic import TypeAdapter, ValidationError
 
-from sensorbot.paths import staged_file
 from sensorbot.registry.declare import Doc, declared
 from sensorbot.spectra.preprocessing.base import PreprocessStep
 from sensorbot.spectra.readers.base import resolve_path
@@ -65,20 +63,6 @@ def read_stored_digest(kind: type[T], path: Path | str) -> tuple[T, str]:
 def _message(error: Any) -> str:
     """A pydantic error's message; the dataclass's own ValueError without pydantic's prefix."""
     return str(error["ctx"]["error"]) if error["type"] == "value_error" else error["msg"]
-
-
-def write_stored(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` whole or not at all (module docs)."""
-    handle, staged = staged_file(path)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as file:
-            file.write(text)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(staged, path)
-    except BaseException:
-        staged.unlink(missing_ok=True)
-        raise
 
 
 @contextmanager
