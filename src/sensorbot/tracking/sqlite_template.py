@@ -23,7 +23,7 @@ import tempfile
 from importlib.metadata import version
 from pathlib import Path
 
-from sensorbot.paths import staged_file
+from sensorbot.paths import staged_file, write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -75,9 +75,7 @@ def remember_schema_head() -> None:
 def _store(head: str, path: Path) -> str:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        staged = path.with_suffix(f".{os.getpid()}.tmp")
-        staged.write_text(head)
-        os.replace(staged, path)
+        write_atomic(path, head)
     except OSError as exc:
         log.debug("cannot cache MLflow's schema head in %s: %s", path, exc)
     return head
